@@ -1,0 +1,94 @@
+"""The ``gcode-stiffness`` command.
+
+Only this package prints, reads argv and chooses exit codes:
+
+* 0 — everything checked passed,
+* 1 — a program fails a check (``check``, ``analyse`` with thresholds),
+* 2 — bad input or bad usage (one line on stderr, ``file:line:col: reason``; ``--debug`` shows the traceback).
+
+Each subcommand lives in its own module with ``register(subparsers)``; the module's ``run(args)``
+returns the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import traceback
+from collections.abc import Sequence
+
+from gcode_stiffness import __version__
+from gcode_stiffness.errors import GCodeStiffnessError
+
+EXIT_OK = 0
+EXIT_CHECK_FAILED = 1
+EXIT_BAD_INPUT = 2
+
+# The order is the order of ``--help``.
+_SUBCOMMAND_MODULES = (
+    "pose",
+    "toolpath",
+    "analyse",
+    "check",
+    "map",
+    "workspace",
+    "place",
+    "calibrate",
+    "machine",
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with our exit code and one-line errors."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.exit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser, with every subcommand registered."""
+    import importlib
+
+    parser = _Parser(
+        prog="gcode-stiffness",
+        description="Stiffness and reachability of a hexapod milling machine along NC programs.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show a traceback on errors")
+    verbosity = parser.add_mutually_exclusive_group()
+    verbosity.add_argument("-q", "--quiet", action="store_true", help="only errors on stderr")
+    verbosity.add_argument("-v", "--verbose", action="store_true", help="log progress details on stderr")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in _SUBCOMMAND_MODULES:
+        module = importlib.import_module(f"gcode_stiffness.cli.{name}")
+        module.register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; return the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=logging.WARNING if args.quiet else (logging.INFO if args.verbose else logging.WARNING),
+        format="%(levelname)s: %(message)s",
+    )
+    if args.command is None:
+        parser.print_help(sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        return int(args.run(args))
+    except GCodeStiffnessError as exc:
+        if args.debug:
+            traceback.print_exc()
+        sys.stderr.write(f"{exc}\n")
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        return 130
+    except BrokenPipeError:
+        return EXIT_OK
