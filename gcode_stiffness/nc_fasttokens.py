@@ -1,0 +1,299 @@
+"""A fast tokenizer for the common NC word grammar, falling back to the strict one for anything else.
+
+:func:`tokenize_line_fast` turns one line into the :class:`~gcode_stiffness.nc_blocks.Block` the strict
+tokenizer (:func:`gcode_stiffness.ncprogram.tokenize_line_strict`, on pygcode) would return, or ``None``
+when the line is outside the grammar below, so the strict path decides (and reports any error).
+:func:`tokenize_lines_fast` does the same for a list of lines at once and is the one the reader uses.
+
+Grammar accepted here (everything else gives ``None``)
+-----------------------------------------------------
+* words: a letter, optional spaces or tabs, then a number, upper or lower case, with or without spaces
+  between words (``G90G20M03S2000``, ``X  0.0238``):
+
+  - ``G``, ``M``: ``digits`` with at most one decimal (``G1``, ``G01``, ``G90.1``, ``M3``);
+  - ``N``, ``L``, ``T``: ``digits`` (no sign, no point);
+  - ``A B C D F H I J K P Q R S U V W X Y Z``: ``-digits``, ``digits.digits``, ``.digits``,
+    ``digits.`` with an optional leading ``-`` (no ``+``, no exponent);
+
+  a number must not be followed directly by another digit or point (``X1.2.3`` and ``G1.25`` go to the
+  strict path, which rejects them). ``E`` and ``O`` words (o-words, Fanuc program numbers) are left to
+  the strict path;
+* comments ``(text)`` (no nesting, closed on the same line) anywhere between words, and ``;text`` to
+  the end of the line, but not both kinds on one line (their precedence differs between dialects);
+* a leading ``/`` (block delete), possibly after spaces;
+* a line that is just ``%`` (spaces around it allowed);
+* empty and blank lines.
+
+Parameters ``#``, expressions ``[ ]``, ``+`` signs, polar words ``@ ^``, any other character, and
+whitespace other than spaces and tabs give ``None``.
+
+Speed
+-----
+Building the ``Word`` and ``Block`` objects costs more than scanning the text, so
+:func:`tokenize_lines_fast` scans all plain lines of a chunk with one regex call, converts the numbers
+with ``map(float, ...)`` and fills the slots of the frozen dataclasses with their slot descriptors
+through ``map`` (no per-word Python frame), and shares one ``Word`` object between equal words
+(same letter, value and column: common in CAM output, e.g. ``G1`` at column 1), which is safe because
+``Word`` is immutable.
+"""
+
+from __future__ import annotations
+
+import gc
+import operator
+import re
+from collections import deque
+from collections.abc import Sequence
+from itertools import compress, repeat
+
+import numpy as np
+
+from gcode_stiffness.nc_blocks import Block, Word
+
+__all__ = ["tokenize_line_fast", "tokenize_lines_fast"]
+
+_FLOAT = r"-?(?:\d+\.?\d*|\.\d+)"
+# One word; group 1 is the letter, group 2 the number. (?![\d.]) keeps a number maximal and rejects
+# "X1.2.3" and "G1.25" (pygcode would silently split them).
+_WORD = (
+    r"(?:([GMgm])[ \t]*(\d+(?:\.\d)?)"
+    r"|([NLTnlt])[ \t]*(\d+)"
+    rf"|([ABCDFHIJKPQRSUVWXYZabcdfhijkpqrsuvwxyz])[ \t]*({_FLOAT})"
+    r")(?![\d.])"
+)
+# Simpler form for scanning a line already validated: letter, spaces, number.
+_TOKEN = re.compile(r"([A-Za-z])[ \t]*(-?[\d.]+)")
+_PLAIN = re.compile(rf"[ \t]*(?:{_WORD}[ \t]*)*")
+_PLAIN_FULL = _PLAIN.fullmatch
+_TOKEN_ITER = _TOKEN.finditer
+
+# General scanner for lines with comments, "/" and "%": one alternative per token kind.
+_SCAN = re.compile(rf"[ \t]+|\(([^()]*)\)|;(.*)|{_WORD}", re.DOTALL)
+
+_new_word = Word.__new__
+_set_letter = Word.letter.__set__  # type: ignore[attr-defined]
+_set_value = Word.value.__set__  # type: ignore[attr-defined]
+_set_column = Word.column.__set__  # type: ignore[attr-defined]
+_new_block = Block.__new__
+_block_setters = tuple(getattr(Block, name).__set__ for name in Block.__slots__)  # type: ignore[attr-defined]
+_exhaust = deque(maxlen=0).extend
+
+
+def tokenize_line_fast(text: str, line: int) -> Block | None:
+    """Tokenize one line of the common word grammar.
+
+    Parameters
+    ----------
+    text : str
+        The line, without its newline.
+    line : int
+        Its 1-based line number in the file.
+
+    Returns
+    -------
+    Block or None
+        The block the strict tokenizer would return, or ``None`` when the line is outside the grammar
+        of this module (see the module docstring); the caller then uses the strict tokenizer.
+    """
+    if _PLAIN_FULL(text) is not None:
+        words = tuple([Word(m[1].upper(), float(m[2]), m.start() + 1) for m in _TOKEN_ITER(text)])
+        return Block(line, text, words)
+    return _tokenize_general(text, line)
+
+
+def _tokenize_general(text: str, line: int) -> Block | None:
+    """The slower scanner for lines with comments, block delete or ``%``."""
+    stripped = text.strip(" \t")
+    if stripped == "%":
+        return Block(line, text, percent=True)
+    if ";" in text and ("(" in text or ")" in text):
+        return None
+    pos = 0
+    block_delete = False
+    if stripped.startswith("/"):
+        block_delete = True
+        pos = text.index("/") + 1
+    words: list[Word] = []
+    comments: list[str] = []
+    n = len(text)
+    scan = _SCAN.match
+    while pos < n:
+        m = scan(text, pos)
+        if m is None:
+            return None
+        if m.lastindex is not None:
+            if m.lastindex == 1:
+                comments.append(m[1])
+            elif m.lastindex == 2:
+                comments.append(m[2])
+            else:
+                g = m.lastindex - 1
+                words.append(Word(m[g].upper(), float(m[g + 1]), m.start() + 1))
+        pos = m.end()
+    return Block(line, text, tuple(words), tuple(comments), block_delete)
+
+
+# Byte classes for the vectorised validation of plain lines.
+_BAD, _SP, _NL, _LET, _DIG, _PT, _MI = 0, 1, 2, 3, 4, 5, 6
+_CLASS = np.zeros(256, dtype=np.int8)
+_CLASS[[ord(" "), ord("\t")]] = _SP
+_CLASS[ord("\n")] = _NL
+_CLASS[np.frombuffer(b"0123456789", np.uint8)] = _DIG
+_CLASS[ord(".")] = _PT
+_CLASS[ord("-")] = _MI
+# Letter kinds: 1 float value, 2 G/M code, 3 unsigned integer (N, L, T). E and O stay _BAD.
+_KIND = np.zeros(256, dtype=np.int8)
+for _letters, _kind in (("ABCDFHIJKPQRSUVWXYZ", 1), ("GM", 2), ("NLT", 3)):
+    for _c in _letters + _letters.lower():
+        _KIND[ord(_c)] = _kind
+        _CLASS[ord(_c)] = _LET
+_UPPER = np.arange(256, dtype=np.uint8)
+_UPPER[ord("a") : ord("z") + 1] -= 32
+
+
+def _plain_tokens(lines: Sequence[str]):
+    """Validate all lines at once and extract the words of the plain ones.
+
+    Returns the per-line plain mask and, for the plain lines, the flat letters, number texts, columns
+    and per-line word counts.
+    """
+    n = len(lines)
+    ascii_ok = list(map(str.isascii, lines))
+    if not all(ascii_ok):
+        lines = [t if ok else "#" for t, ok in zip(lines, ascii_ok, strict=True)]
+    raw = np.frombuffer("\n".join(lines).encode("ascii"), dtype=np.uint8)
+    cls = _CLASS[raw]
+    nl_pos = np.flatnonzero(cls == _NL)
+    line_start = np.empty(n, dtype=np.int64)
+    line_start[0] = 0
+    line_start[1:] = nl_pos + 1
+    isnum = cls >= _DIG
+    prev_num = np.empty_like(isnum)
+    prev_num[0] = False
+    prev_num[1:] = isnum[:-1]
+    next_num = np.empty_like(isnum)
+    next_num[-1] = False
+    next_num[:-1] = isnum[1:]
+    run_start = isnum & ~prev_num
+    run_end = isnum & ~next_num
+    bad = (cls == _BAD) | ((cls == _MI) & ~run_start)
+    # Letter/number alternation, ignoring blanks: every letter is directly followed by a number run and
+    # every number run directly preceded by a letter ("X1 2" has a run preceded by a digit: bad).
+    keep = cls != _SP
+    kept_pos = np.flatnonzero(keep)
+    c = cls[keep]
+    rs = run_start[keep]
+    re_ = run_end[keep]
+    m = c.size
+    is_let = c == _LET
+    after = np.zeros(m, dtype=bool)
+    after[:-1] = rs[1:]
+    bad_kept = is_let & ~after
+    s = np.flatnonzero(rs)
+    e = np.flatnonzero(re_)
+    kept_line = np.cumsum(c == _NL, dtype=np.int32)
+    prev_is_let = np.zeros(s.size, dtype=bool)
+    has_prev = s > 0
+    prev_is_let[has_prev] = is_let[s[has_prev] - 1]
+    kind = np.zeros(s.size, dtype=np.int8)
+    kind[prev_is_let] = _KIND[raw[kept_pos[s[prev_is_let] - 1]]]
+    # Points per run (few: count them by run instead of a cumulative sum over every byte).
+    pt = np.flatnonzero(c == _PT)
+    n_pt = np.bincount(np.searchsorted(s, pt, side="right") - 1, minlength=s.size)
+    minus = c[s] == _MI
+    n_dig = e - s + 1 - n_pt - minus
+    run_bad = ~prev_is_let | (n_pt > 1) | (n_dig == 0)
+    run_bad |= (kind >= 2) & minus
+    run_bad |= (kind == 3) & (n_pt > 0)
+    # G/M: "digits" or "digits.digit"
+    run_bad |= (kind == 2) & (n_pt == 1) & ((c[e - 1] != _PT) | (c[s] == _PT))
+    plain = np.ones(n, dtype=bool)
+    plain[np.searchsorted(nl_pos, np.flatnonzero(bad))] = False
+    plain[kept_line[bad_kept]] = False
+    plain[kept_line[s[run_bad]]] = False
+    # Tokens of the plain lines.
+    let_idx = np.flatnonzero(is_let)
+    letter_pos = kept_pos[let_idx]
+    letter_line = kept_line[let_idx]
+    numbers = np.where(isnum, raw, np.uint8(32)).tobytes().split()
+    if not plain.all():
+        letter_ok = plain[letter_line]
+        letter_pos = letter_pos[letter_ok]
+        letter_line = letter_line[letter_ok]
+        numbers = list(compress(numbers, plain[kept_line[s]].tolist()))
+    letters = list(_UPPER[raw[letter_pos]].tobytes().decode("ascii"))
+    columns = (letter_pos - line_start[letter_line] + 1).tolist()
+    counts = np.bincount(letter_line, minlength=n)
+    return plain, letters, numbers, columns, counts
+
+
+def tokenize_lines_fast(lines: Sequence[str], first_line: int = 1) -> list[Block | None]:
+    """Tokenize consecutive lines at once; element ``i`` equals ``tokenize_line_fast(lines[i], first_line + i)``.
+
+    Parameters
+    ----------
+    lines : sequence of str
+        The lines, without their newlines.
+    first_line : int
+        1-based line number of ``lines[0]``.
+
+    Returns
+    -------
+    list of (Block or None)
+        One entry per line, ``None`` where the strict tokenizer must decide.
+
+    Notes
+    -----
+    The plain lines (words and blanks only, the bulk of CAM output) are validated together with numpy
+    byte-class arrays, and their numbers split out with one ``bytes.split``; lines with comments,
+    ``/`` or ``%`` go through the per-line scanner. The garbage collector is paused while the
+    (acyclic) ``Word`` and ``Block`` objects are built: its generation-0 passes over a growing heap of
+    fresh objects otherwise cost more than building them.
+    """
+    n = len(lines)
+    if n == 0:
+        return []
+    plain, letters, numbers, columns, counts = _plain_tokens(lines)
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        out: list[Block | None] = [None] * n
+        plain_list = plain.tolist()
+        if not all(plain_list):
+            for i in compress(range(n), map(operator.not_, plain_list)):
+                out[i] = _tokenize_general(lines[i], first_line + i)
+        values = list(map(float, numbers))
+        n_words = len(letters)
+        words = list(map(_new_word, repeat(Word, n_words)))
+        _exhaust(map(_set_letter, words, letters))
+        _exhaust(map(_set_value, words, values))
+        _exhaust(map(_set_column, words, columns))
+        idx = np.flatnonzero(plain)
+        bounds = np.zeros(idx.size + 1, dtype=np.int64)
+        np.cumsum(counts[idx], out=bounds[1:])
+        b = bounds.tolist()
+        word_tuples = list(map(tuple, map(words.__getitem__, map(slice, b[:-1], b[1:]))))
+        idx_list = idx.tolist()
+        k = len(idx_list)
+        blocks = list(map(_new_block, repeat(Block, k)))
+        plain_lines = list(map(lines.__getitem__, idx_list)) if k < n else list(lines)
+        columns_of_block = (
+            range(first_line + idx_list[0], first_line + idx_list[0] + k)
+            if k == n
+            else [first_line + i for i in idx_list],
+            plain_lines,
+            word_tuples,
+            repeat(()),
+            repeat(False),
+            repeat(False),
+        )
+        for setter, column in zip(_block_setters, columns_of_block, strict=True):
+            _exhaust(map(setter, blocks, column))
+        if k == n:
+            return blocks
+        for i, block in zip(idx_list, blocks, strict=True):
+            out[i] = block
+        return out
+    finally:
+        if gc_was_enabled:
+            gc.enable()
