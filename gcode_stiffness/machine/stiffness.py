@@ -1,0 +1,504 @@
+"""Stiffness at the tool tip: the paper's 25-element truss model and a rigid-platform Jacobian model.
+
+Both models give, at each of N poses, the 3×3 **translational compliance** ``C`` at the load point (machine
+frame) [mm/N]: the tip's displacement per unit force when no moment is applied. From it,
+
+* the stiffness along a unit load direction ``d`` is ``k = F/x = 1 / (dᵀ·C·d)`` [N/mm] (Clinton et al.
+  1996, eq. 5: the deflection measured along the load);
+* the tip's 3×3 translational stiffness is ``C⁻¹``; its weakest and stiffest directions are the
+  eigenvectors of ``C`` with the largest and smallest eigenvalue.
+
+Models
+------
+``rigid``: the platform is rigid; the six struts are axial springs ``k_i = k(L_i)`` (eq. 6), so the 6×6
+stiffness at the tip is ``K = Jᵀ·diag(k)·J`` with ``J`` the strut Jacobian (twist ``[v; ω]`` → length
+rates) and ``C`` is the translational block of ``K⁻¹``.
+
+``truss``: the paper's section 3, 25 pin-jointed truss elements: the 6 struts (base joints fixed) and a
+spindle-platform truss of 19 elements of the spec's element stiffness — 6 spokes joint–C, 6 rim elements
+joint–joint, 6 joint–tool-tip T, 1 tool element C–T, where C is the intersection of the tool axis with the
+joint plane. The rim joins joints that are neighbours *in angle* about the tool axis (not by strut index:
+on the Ingersoll file, index order makes rim elements cross the platform and costs about 40 % of the
+lateral stiffness). The load is applied at T (eq. 4 assembly, eq. 5 stiffness).
+
+How the truss is solved
+-----------------------
+The paper assembles the global 24-DOF stiffness matrix (8 free nodes) and solves it by Gaussian
+elimination at each pose. We solve the same linear system exactly, but in 6×6 pieces, which is what makes
+it fast enough to run at every step of a CAM program:
+
+* Six struts on a platform are statically determinate: platform equilibrium alone fixes the strut
+  tensions, ``t = J⁻ᵀ·w`` for the wrench ``w = [f; 0]`` at T, whatever the platform's flexibility.
+* Expressed in the platform frame, the 19-element platform truss is the same at every pose; its
+  pseudo-inverse ``Φ`` (24×24, null space = the 6 rigid-body motions) is computed once per tool length.
+  The platform carries the self-equilibrated load ``p = e_T·f − U·t`` (``U`` puts each strut direction at
+  its joint), and deforms by ``Φ·p``.
+* By Clapeyron's theorem the work of a unit load equals the strain energy, so the compliance along ``f``
+  is ``fᵀ·C·f = Σ t_i²/k_i + pᵀ·Φ·p``; with three unit loads this gives the full 3×3 ``C``. The first
+  term alone is the rigid model, so ``truss → rigid`` as the element stiffness grows.
+
+The tests check this against a plain 24×24 assembly and solve at each pose (the paper's procedure).
+
+Singular or ill-conditioned poses give NaN and ``valid = False``, never an exception in a batch.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gcode_stiffness.errors import GCodeStiffnessError
+from gcode_stiffness.frames import as_poses
+from gcode_stiffness.machine.spec import MachineSpec
+
+Array = NDArray[np.float64]
+Model = Literal["truss", "rigid"]
+MODELS = ("truss", "rigid")
+
+#: Poses per chunk in the kernels: small enough for the working set to stay in cache.
+CHUNK = 8192
+#: A Cholesky pivot below this fraction of the largest one marks the pose singular.
+_SINGULAR_PIVOT_RATIO = 1e-7
+
+
+class TrussModelError(GCodeStiffnessError):
+    """The machine's platform cannot be modelled as the paper's locked truss (e.g. the tip lies in the joint plane)."""
+
+
+# ------------------------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class TipStiffness:
+    """Translational stiffness at the load point for N poses.
+
+    Attributes
+    ----------
+    compliance : ndarray, shape (N, 3, 3)
+        Translational compliance at the load point, machine frame [mm/N]; NaN where invalid.
+    valid : ndarray of bool, shape (N,)
+        False at singular poses (and for non-finite input).
+    lengths : ndarray, shape (N, 6)
+        Strut lengths [mm].
+    strut_stiffness : ndarray, shape (N, 6)
+        Axial strut stiffness from the strut law [N/mm].
+    model : str
+        ``"truss"`` or ``"rigid"``.
+    """
+
+    compliance: Array
+    valid: NDArray[np.bool_]
+    lengths: Array
+    strut_stiffness: Array
+    model: str
+
+    def along(self, directions: ArrayLike) -> Array:
+        """Stiffness along load directions, ``k = 1 / (dᵀ·C·d)`` [N/mm] (Clinton et al. 1996, eq. 5).
+
+        Parameters
+        ----------
+        directions : array_like, shape (N, 3) or (3,)
+            Load directions, machine frame (normalised here; zero or NaN rows give NaN).
+
+        Returns
+        -------
+        ndarray, shape (N,)
+        """
+        d = np.asarray(directions, dtype=float)
+        d = np.broadcast_to(d, (self.compliance.shape[0], 3))
+        norm = np.linalg.norm(d, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            unit = d / norm[:, None]
+            c = np.einsum("ni,nij,nj->n", unit, self.compliance, unit)
+            return np.where((norm > 0) & (c > 0), 1.0 / c, np.nan)
+
+    def matrix(self) -> Array:
+        """Translational stiffness ``C⁻¹`` at the load point, machine frame [N/mm], shape (N, 3, 3)."""
+        out = np.full_like(self.compliance, np.nan)
+        ok = self.valid
+        out[ok] = np.linalg.inv(self.compliance[ok])
+        return out
+
+    def principal(self) -> tuple[Array, Array, Array, Array]:
+        """Weakest and stiffest translational stiffness and their directions.
+
+        Returns
+        -------
+        k_min, k_max : ndarray, shape (N,)
+            ``1/λ_max(C)`` and ``1/λ_min(C)`` [N/mm].
+        dir_min, dir_max : ndarray, shape (N, 3)
+            Unit directions (machine frame; sign arbitrary).
+        """
+        n = self.compliance.shape[0]
+        k_min = np.full(n, np.nan)
+        k_max = np.full(n, np.nan)
+        dir_min = np.full((n, 3), np.nan)
+        dir_max = np.full((n, 3), np.nan)
+        ok = self.valid
+        if np.any(ok):
+            w, v = np.linalg.eigh(self.compliance[ok])
+            k_min[ok] = 1.0 / w[:, 2]
+            k_max[ok] = 1.0 / w[:, 0]
+            dir_min[ok] = v[:, :, 2]
+            dir_max[ok] = v[:, :, 0]
+        return k_min, k_max, dir_min, dir_max
+
+
+# ------------------------------------------------------------------------------------------- entry points
+
+
+def tip_stiffness(
+    machine: MachineSpec,
+    poses: ArrayLike,
+    model: Model = "truss",
+    *,
+    tool_length: ArrayLike | float = 0.0,
+    workers: int | None = None,
+) -> TipStiffness:
+    """Translational compliance at the load point at N poses.
+
+    Parameters
+    ----------
+    machine : MachineSpec
+    poses : array_like, shape (N, 6) or (N, 3)
+        Poses of the controlled point (the spec's ``tool_tip``), machine frame [mm, rad].
+    model : {"truss", "rigid"}
+    tool_length : float or array_like, shape (N,)
+        The load point is this far beyond the controlled point along the tool (``−spindle_axis``) [mm];
+        0 loads the controlled point itself.
+    workers : int, optional
+        Threads for the chunked kernel (default: the CPU count, at most 8).
+
+    Returns
+    -------
+    TipStiffness
+
+    Raises
+    ------
+    TrussModelError
+        For ``model="truss"`` when the platform is not a locked truss (tip in the joint plane, spindle
+        axis parallel to it).
+    ValueError
+        For an unknown model.
+    """
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
+    p = as_poses(poses)
+    n = p.shape[0]
+    tl = np.broadcast_to(np.asarray(tool_length, dtype=float), (n,))
+    compliance = np.full((n, 3, 3), np.nan)
+    valid = np.zeros(n, dtype=bool)
+    lengths = np.full((n, 6), np.nan)
+    kstrut = np.full((n, 6), np.nan)
+    groups = [(float(v), np.flatnonzero(tl == v)) for v in np.unique(tl[np.isfinite(tl)])]
+    for length, idx in groups:
+        truss = _platform_truss(machine, length) if model == "truss" else None
+        tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
+
+        def run(sel: NDArray[np.int64], length: float = length, truss: _Truss | None = truss) -> None:
+            c, ok, lens, ks = _kernel(machine, p[sel], length, truss)
+            compliance[sel], valid[sel], lengths[sel], kstrut[sel] = c, ok, lens, ks
+
+        nworkers = min(workers or min(os.cpu_count() or 1, 8), len(tasks))
+        if nworkers <= 1:
+            for sel in tasks:
+                run(sel)
+        else:
+            with ThreadPoolExecutor(nworkers) as pool:
+                list(pool.map(run, tasks))
+    return TipStiffness(compliance, valid, lengths, kstrut, model)
+
+
+def directional_stiffness(
+    machine: MachineSpec,
+    poses: ArrayLike,
+    directions: ArrayLike,
+    model: Model = "truss",
+    *,
+    tool_length: ArrayLike | float = 0.0,
+) -> Array:
+    """Stiffness along load directions at N poses [N/mm] (see :func:`tip_stiffness`, :meth:`TipStiffness.along`)."""
+    return tip_stiffness(machine, poses, model, tool_length=tool_length).along(directions)
+
+
+def rigid_stiffness_matrix(machine: MachineSpec, poses: ArrayLike, *, tool_length: ArrayLike | float = 0.0) -> Array:
+    """Full 6×6 rigid-platform stiffness ``K = Jᵀ·diag(k)·J`` at the load point.
+
+    Parameters
+    ----------
+    machine : MachineSpec
+    poses : array_like, shape (N, 6)
+        Controlled-point poses, machine frame [mm, rad].
+    tool_length : float or array_like, shape (N,)
+        Load point beyond the controlled point along the tool [mm].
+
+    Returns
+    -------
+    ndarray, shape (N, 6, 6)
+        Maps a twist ``[v; ω]`` at the load point [mm, rad] to the wrench ``[f; m]`` there [N, N·mm].
+    """
+    from gcode_stiffness.machine.kinematics import inverse_kinematics
+
+    p = as_poses(poses)
+    st = inverse_kinematics(machine, p)
+    tl = np.broadcast_to(np.asarray(tool_length, dtype=float), (p.shape[0],))
+    load_point = st.tip_in_machine - tl[:, None] * np.einsum("nij,j->ni", st.rotation, machine.spindle_axis)
+    r = st.platform_joints_in_machine - load_point[:, None, :]
+    jac = np.concatenate([st.strut_dirs_in_machine, np.cross(r, st.strut_dirs_in_machine)], axis=2)
+    k = machine.strut_law.stiffness(st.lengths)
+    return np.einsum("nki,nk,nkj->nij", jac, k, jac)
+
+
+# ------------------------------------------------------------------------------------------- platform truss
+
+
+@dataclass(frozen=True)
+class _Truss:
+    """The spindle-platform truss in the platform frame, relative to the load point T.
+
+    ``phi_pp[i, j]`` is the 3×3 block of ``Φ`` between joints i and j, ``phi_tp[i]`` between T and joint i,
+    ``phi_tt`` of T itself [mm/N].
+    """
+
+    phi_pp: Array  # (6, 6, 3, 3)
+    phi_tp: Array  # (6, 3, 3)
+    phi_tt: Array  # (3, 3)
+
+
+def platform_truss_nodes(machine: MachineSpec, tool_length: float = 0.0) -> tuple[Array, list[tuple[int, int]]]:
+    """Nodes and elements of the paper's spindle-platform truss, platform frame.
+
+    Parameters
+    ----------
+    machine : MachineSpec
+    tool_length : float
+        Load point beyond the controlled point along the tool [mm].
+
+    Returns
+    -------
+    nodes : ndarray, shape (8, 3)
+        Joints P1..P6 (indices 0–5), C (6: the tool axis in the joint plane), T (7: the load point) [mm].
+    elements : list of (int, int)
+        The 19 platform elements: 6 spokes P–C, 6 rim P–P (neighbours in angle about the tool axis),
+        6 P–T, and C–T.
+
+    Raises
+    ------
+    TrussModelError
+        When the tool axis is parallel to the joint plane or T lies in it (the truss would not be locked).
+    """
+    joints = np.asarray(machine.platform_joints, dtype=float)
+    axis = np.asarray(machine.spindle_axis, dtype=float)
+    tip = np.asarray(machine.tool_tip, dtype=float) - tool_length * axis
+    centroid = joints.mean(axis=0)
+    _, _, vt = np.linalg.svd(joints - centroid)
+    normal = vt[2]
+    radius = float(np.mean(np.linalg.norm(joints - centroid, axis=1)))
+    denom = float(normal @ axis)
+    if abs(denom) < 1e-9:
+        raise TrussModelError("truss model: the spindle axis is parallel to the platform-joint plane")
+    if abs(float(normal @ (tip - centroid))) < 1e-6 * radius:
+        raise TrussModelError(
+            "truss model: the tool tip lies in the platform-joint plane, so the paper's platform truss is not "
+            "locked out of plane; use the rigid model"
+        )
+    centre = tip + (float(normal @ (centroid - tip)) / denom) * axis
+    # Order the joints by angle about the tool axis, in the joint plane.
+    e1 = joints[0] - centre
+    e1 = e1 - (e1 @ normal) * normal
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    rel = joints - centre
+    order = np.argsort(np.arctan2(rel @ e2, rel @ e1))
+    elements = [(i, 6) for i in range(6)]
+    elements += [(int(order[k]), int(order[(k + 1) % 6])) for k in range(6)]
+    elements += [(i, 7) for i in range(6)]
+    elements.append((6, 7))
+    nodes = np.vstack([joints, centre, tip])
+    return nodes, elements
+
+
+def truss_element_matrix(a: Array, b: Array, k: float) -> Array:
+    """Global 6×6 stiffness of a pin-jointed truss element (Clinton et al. 1996, eq. 4).
+
+    Parameters
+    ----------
+    a, b : ndarray, shape (3,)
+        Node positions [mm].
+    k : float
+        Axial stiffness ``AE/L`` [N/mm].
+
+    Returns
+    -------
+    ndarray, shape (6, 6)
+        ``k·[[ccᵀ, −ccᵀ], [−ccᵀ, ccᵀ]]`` with ``c`` the direction cosines.
+    """
+    c = (b - a) / np.linalg.norm(b - a)
+    block = k * np.outer(c, c)
+    return np.block([[block, -block], [-block, block]])
+
+
+_TRUSS_CACHE: dict[tuple[int, float], tuple[MachineSpec, _Truss]] = {}
+
+
+def _platform_truss(machine: MachineSpec, tool_length: float) -> _Truss:
+    """The platform truss's Φ blocks, cached per machine object and tool length (it is pose-independent)."""
+    key = (id(machine), float(tool_length))
+    hit = _TRUSS_CACHE.get(key)
+    if hit is not None and hit[0] is machine:
+        return hit[1]
+    truss = _build_platform_truss(machine, float(tool_length))
+    if len(_TRUSS_CACHE) > 64:
+        _TRUSS_CACHE.clear()
+    _TRUSS_CACHE[key] = (machine, truss)
+    return truss
+
+
+def _build_platform_truss(machine: MachineSpec, tool_length: float) -> _Truss:
+    nodes, elements = platform_truss_nodes(machine, tool_length)
+    k_e = machine.platform_element_stiffness
+    kp = np.zeros((24, 24))
+    for i, j in elements:
+        ke = truss_element_matrix(nodes[i], nodes[j], k_e)
+        dofs = np.r_[3 * i : 3 * i + 3, 3 * j : 3 * j + 3]
+        kp[np.ix_(dofs, dofs)] += ke
+    w, v = np.linalg.eigh(kp)
+    tol = 1e-9 * w[-1]
+    rank = int(np.sum(w > tol))
+    if rank < 18:
+        raise TrussModelError(f"truss model: the platform truss is not locked ({24 - rank} free motions, 6 expected)")
+    inv_w = np.where(w > tol, 1.0 / np.where(w > tol, w, 1.0), 0.0)
+    phi = (v * inv_w) @ v.T
+    blocks = phi.reshape(8, 3, 8, 3).transpose(0, 2, 1, 3)  # (node, node, 3, 3)
+    return _Truss(
+        phi_pp=np.ascontiguousarray(blocks[:6, :6]),
+        phi_tp=np.ascontiguousarray(blocks[7, :6]),
+        phi_tt=np.ascontiguousarray(blocks[7, 7]),
+    )
+
+
+# ------------------------------------------------------------------------------------------- kernel
+
+
+# The kernel works on one chunk of poses at a time with the batch axis last, and spells the small
+# matrix algebra (6×6 symmetric assembly, Cholesky, triangular solves, 3×3 rotations) out entry by entry
+# on length-n arrays: numpy's batched matmul/einsum on 6×6 matrices costs several times more per pose.
+# The Python loops below run over matrix entries (a fixed 6×6), never over poses.
+
+_PAIRS = [(a, b) for a in range(6) for b in range(a + 1)]  # lower triangle, row-major
+
+
+def _kernel(
+    machine: MachineSpec, poses: Array, tool_length: float, truss: _Truss | None
+) -> tuple[Array, NDArray[np.bool_], Array, Array]:
+    """Compliance for one chunk of poses with one tool length: (n, 3, 3), ok (n,), lengths and k (n, 6)."""
+    a_, b_, c_ = poses[:, 3], poses[:, 4], poses[:, 5]
+    ca, sa, cb, sb, cc, sc = np.cos(a_), np.sin(a_), np.cos(b_), np.sin(b_), np.cos(c_), np.sin(c_)
+    # R = Rz(c) Ry(b) Rx(a), entries r[i][j] as (n,) arrays (see frames.rotation_matrix)
+    r = [
+        [cc * cb, cc * sb * sa - sc * ca, cc * sb * ca + sc * sa],
+        [sc * cb, sc * sb * sa + cc * ca, sc * sb * ca - cc * sa],
+        [-sb, cb * sa, cb * ca],
+    ]
+    axis = np.asarray(machine.spindle_axis)
+    joints = np.asarray(machine.platform_joints)
+    rel_c = joints - np.asarray(machine.tool_tip)  # joints relative to the controlled point, platform frame
+    rel_p = joints - (np.asarray(machine.tool_tip) - tool_length * axis)  # ... relative to the load point
+    base = np.asarray(machine.base_joints)
+    # strut vectors in the platform frame: Rᵀ l_i = rel_c_i + Rᵀ (tip − b_i), each component (6, n)
+    d = [poses[None, :, j] - base[:, j, None] for j in range(3)]
+    lp = [rel_c[:, i, None] + r[0][i] * d[0] + r[1][i] * d[1] + r[2][i] * d[2] for i in range(3)]
+    lengths = np.sqrt(lp[0] * lp[0] + lp[1] * lp[1] + lp[2] * lp[2])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv_len = 1.0 / lengths
+        u = [lp[i] * inv_len for i in range(3)]
+        rx, ry, rz = (rel_p[:, i, None] for i in range(3))
+        jac = [u[0], u[1], u[2], ry * u[2] - rz * u[1], rz * u[0] - rx * u[2], rx * u[1] - ry * u[0]]  # (6, n) each
+        k = machine.strut_law.stiffness(lengths)
+        jk = [col * k for col in jac]
+        # K = Jᵀ diag(k) J, lower triangle
+        kmat = np.einsum("pkn,pkn->pn", np.stack([jk[a] for a, _ in _PAIRS]), np.stack([jac[b] for _, b in _PAIRS]))
+        low = {pair: kmat[i] for i, pair in enumerate(_PAIRS)}
+        chol, ok = _cholesky_entries(low)
+        w = _forward_unit_entries(chol)  # W = L⁻¹ E, w[i][j] (n,)
+        comp = [[sum(w[i][a] * w[i][b] for i in range(6)) for b in range(3)] for a in range(3)]
+        if truss is not None:
+            comp = _add_platform_compliance(comp, chol, w, jac, k, u, truss)
+        # machine frame: C_m = R C Rᵀ
+        rc = [[r[i][0] * comp[0][j] + r[i][1] * comp[1][j] + r[i][2] * comp[2][j] for j in range(3)] for i in range(3)]
+        out = np.empty((poses.shape[0], 3, 3))
+        for i in range(3):
+            for j in range(i, 3):
+                v = rc[i][0] * r[j][0] + rc[i][1] * r[j][1] + rc[i][2] * r[j][2]
+                out[:, i, j] = v
+                out[:, j, i] = v
+    ok &= np.all(np.isfinite(out), axis=(1, 2))
+    out[~ok] = np.nan
+    return out, ok, lengths.T, k.T
+
+
+def _add_platform_compliance(comp, chol, w, jac, k, u, truss: _Truss):
+    """Add the platform-energy terms of the truss model (module docstring) to the rigid compliance."""
+    z = _backward_entries(chol, w)  # K⁻¹ E, z[i][j]
+    jac_a = np.stack(jac)  # (6 cols, 6 struts, n)
+    z_a = np.stack([np.stack(row) for row in z])  # (6 cols, 3, n)
+    # strut tensions for the three unit loads: t = diag(k) J K⁻¹ E, shape (6 struts, 3, n)
+    t3 = k[:, None, :] * np.einsum("akn,ajn->kjn", jac_a, z_a)
+    u_a = np.stack(u, axis=1)  # (6 struts, 3, n)
+    phi_tu = np.einsum("kab,kbn->akn", truss.phi_tp, u_a)  # (3, 6, n): Φ_{T,P_k} u_k
+    vu = np.einsum("ijab,jbn->iajn", truss.phi_pp, u_a)  # (6, 3, 6, n)
+    s = np.einsum("ian,iajn->ijn", u_a, vu)  # (6, 6, n): u_iᵀ Φ_ij u_j
+    cross = np.einsum("akn,kbn->abn", phi_tu, t3)
+    st = np.einsum("ijn,jbn->ibn", s, t3)
+    energy = np.einsum("kan,kbn->abn", t3, st)
+    total = energy - cross - cross.transpose(1, 0, 2) + truss.phi_tt[:, :, None]
+    return [[comp[a][b] + total[a, b] for b in range(3)] for a in range(3)]
+
+
+def _cholesky_entries(low: dict[tuple[int, int], Array]) -> tuple[dict[tuple[int, int], Array], NDArray[np.bool_]]:
+    """Cholesky factor of a 6×6 SPD matrix given by its lower-triangle entries (each (n,)); ok (n,)."""
+    chol: dict[tuple[int, int], Array] = {}
+    scale = np.maximum.reduce([np.abs(low[(i, i)]) for i in range(6)])
+    ok = np.isfinite(scale)
+    for j in range(6):
+        s = low[(j, j)]
+        for p in range(j):
+            s = s - chol[(j, p)] * chol[(j, p)]
+        ok &= s > (_SINGULAR_PIVOT_RATIO**2) * scale
+        djj = np.sqrt(s)
+        chol[(j, j)] = djj
+        inv = 1.0 / djj
+        for i in range(j + 1, 6):
+            v = low[(i, j)]
+            for p in range(j):
+                v = v - chol[(i, p)] * chol[(j, p)]
+            chol[(i, j)] = v * inv
+    return chol, ok
+
+
+def _forward_unit_entries(chol: dict[tuple[int, int], Array]) -> list[list[Array]]:
+    """Solve ``L·W = E`` (E: first three identity columns) entry-wise; w[i][j] with i < 6, j < 3."""
+    w: list[list[Array]] = []
+    for i in range(6):
+        inv = 1.0 / chol[(i, i)]
+        row = []
+        for j in range(3):
+            v = (1.0 if i == j else 0.0) - sum((chol[(i, p)] * w[p][j] for p in range(j, i)), start=0.0)
+            # W is lower-trapezoidal: w[p][j] = 0 for p < j, so the sum starts at p = j.
+            row.append(v * inv)
+        w.append(row)
+    return w
+
+
+def _backward_entries(chol: dict[tuple[int, int], Array], w: list[list[Array]]) -> list[list[Array]]:
+    """Solve ``Lᵀ·Z = W`` entry-wise."""
+    z: list[list[Array] | None] = [None] * 6
+    for i in range(5, -1, -1):
+        inv = 1.0 / chol[(i, i)]
+        z[i] = [(w[i][j] - sum((chol[(p, i)] * z[p][j] for p in range(i + 1, 6)), start=0.0)) * inv for j in range(3)]
+    return z  # type: ignore[return-value]
