@@ -1,0 +1,414 @@
+"""Interpolate the moves of an NC program into poses at a step length and a chord tolerance.
+
+:func:`interpolate` turns a :class:`~gcode_stiffness.moves.MoveTable` (one row per straight move, arc,
+canned-cycle leg or dwell, from :mod:`gcode_stiffness.ncprogram`) into a :class:`Toolpath`: N steps of
+the controlled point with their NC line, motion, feed, cumulative time and unit feed direction. It is
+vectorised over moves: per-move segment counts, ``np.repeat`` to the steps, lines and arcs evaluated in
+bulk. :func:`iter_interpolate` does the same chunk by chunk for programs too large to hold at once.
+
+Steps
+-----
+Move ``i`` is cut into ``n_i`` segments and contributes the ``n_i`` poses at the ends of its segments,
+at arc parameters ``s = k / n_i``, ``k = 1 … n_i`` (so a move's last step is its end point). With
+``include_start`` the path begins with one more step, the start of the first move (``s = 0``, belonging
+to move 0). A move's start is the previous move's end, so no point is repeated; where consecutive rows are
+in different frames (G53 rows are in the machine frame) the boundary point is the previous row's last
+step, in that row's frame.
+
+* straight moves (rapid, feed, cycle legs): ``n_i = max(1, ceil(L / step_mm))`` with ``L`` the length of
+  the position change; with ``step_rad`` also ``ceil(max |Δa|, |Δb|, |Δc| / step_rad)`` so rotary-only
+  moves can be subdivided;
+* arcs and helices: the larger of the count from the step length (on the helix length) and the count
+  from the chord tolerance. Poses lie on the arc, so a chord of angle θ deviates from it by the sagitta
+  ``r (1 - cos(θ/2))``; keeping that ≤ ``chord_tol_mm`` gives ``θ ≤ 2 acos(1 - e/r)`` (with ``r`` the larger
+  of the start and end radius), and never more than 120° (at least three segments per turn, as CAMotics).
+  CAMotics' ``4 atan(√(e/r))`` is the same bound for chords that straddle an enlarged arc; we keep the
+  vertices on the programmed arc instead;
+* dwells and zero-length moves: one step (at the end point).
+
+Geometry
+--------
+An arc is evaluated in its plane axes ``(u, v)`` with normal ``w``: G17 ``(x, y; z)``, G18 ``(z, x; y)``,
+G19 ``(y, z; x)``, so ``u × v = w`` and ``direction = +1`` (G3) is counter-clockwise seen down ``+w``
+in all three planes (the :mod:`~gcode_stiffness.moves` convention). The swept angle is the angle from
+the start to the end radius vector in the arc's direction in ``(0, 2π]`` (a zero angle, start equal to
+end, is a full circle) plus ``2π`` per extra turn. The radius goes linearly from the start radius to the
+end radius (a spiral when the interpreter accepted a small mismatch, so the path ends exactly at the end
+point), the normal coordinate (helix) and the rotary axes linearly in the arc parameter.
+
+Orientation ``(a, b, c)`` is interpolated linearly in the angles on every kind of move. That is what a
+controller with rotary axes does joint-wise; for large orientation changes it is not the shortest
+rotation (not a slerp), but it reproduces the programmed A/B/C at every step.
+
+Tangent
+-------
+``tangent`` is the unit derivative of the position with respect to the arc parameter of the move the step
+belongs to: constant on a straight move, analytic on an arc (``d/ds`` of the helix or spiral). A step that
+ends one move and starts the next (a corner) belongs to the earlier move, so it carries the **incoming**
+tangent; the optional first step carries the tangent of the first move at its start. Moves that do not
+change the position (rotary-only moves, dwells, zero-length moves) have NaN tangents.
+
+Time
+----
+``t`` is the cumulative time at each step [s]: each move's ``duration`` is spread over it in proportion to
+the arc parameter, which is proportional to length on straight moves, circles and helices (for a spiral it
+is the parameter, not the exact length). A dwell adds its time at its single step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+
+from gcode_stiffness.frames import angles_from_rotation, rotation_matrix
+from gcode_stiffness.moves import ARC, DWELL, MOTION_NAMES, MoveTable
+from gcode_stiffness.units import DEG_PER_RAD
+
+__all__ = ["COLUMNS", "Toolpath", "interpolate", "iter_interpolate"]
+
+#: Columns of :meth:`Toolpath.to_frame` and of ``gcode-stiffness toolpath``.
+COLUMNS = ("step", "line", "motion", "x", "y", "z", "a", "b", "c", "feed", "t", "tx", "ty", "tz")
+
+# In-plane axes (u, v) for plane normal w = 0 (G19), 1 (G18), 2 (G17): u × v = w.
+_PLANE_U = np.array([1, 2, 0])
+_PLANE_V = np.array([2, 0, 1])
+# Smallest segment angle count per turn (CAMotics uses 3 too).
+_MAX_SEGMENT_ANGLE = 2.0 * math.pi / 3.0
+# In-plane start–end distance below which an arc is a full circle [mm]. Far below any programmable
+# resolution (1e-4 mm) and far above the rounding of unit conversions.
+_FULL_CIRCLE_TOL_MM = 1e-9
+
+
+@dataclass(frozen=True)
+class Toolpath:
+    """N interpolated steps of an NC program, as parallel arrays.
+
+    Attributes
+    ----------
+    poses : ndarray, shape (N, 6)
+        Controlled-point poses ``(x, y, z, a, b, c)``, in the placement frame or, where
+        ``in_machine_frame``, the machine frame [mm, rad].
+    in_machine_frame : ndarray of bool, shape (N,)
+        The step's pose is in the machine frame (G53, G28/G30 moves), not the placement frame.
+    line : ndarray of int64, shape (N,)
+        1-based NC line of the move the step belongs to.
+    motion : ndarray of int8, shape (N,)
+        Motion kind of that move (:data:`gcode_stiffness.moves.MOTION_NAMES`).
+    cutting : ndarray of bool, shape (N,)
+        The move is at feed rate (feed, arc, cycle feed legs).
+    feed : ndarray, shape (N,)
+        Programmed feed [mm/min]; NaN for rapids and dwells.
+    t : ndarray, shape (N,)
+        Cumulative time at the step [s].
+    tangent : ndarray, shape (N, 3)
+        Unit feed direction of the position, same frame as ``poses``; NaN where the position does not
+        change (rotary-only moves, dwells). At a corner: the incoming move's direction (module docstring).
+    tool_length : ndarray, shape (N,)
+        Tool length offset in force [mm] (already included in ``poses``).
+    tool : ndarray of int32, shape (N,)
+        Tool number in the spindle.
+    move_index : ndarray of int64, shape (N,)
+        Row of the :class:`~gcode_stiffness.moves.MoveTable` the step belongs to.
+    source : str or None
+        File name of the program.
+    """
+
+    poses: NDArray[np.float64]
+    in_machine_frame: NDArray[np.bool_]
+    line: NDArray[np.int64]
+    motion: NDArray[np.int8]
+    cutting: NDArray[np.bool_]
+    feed: NDArray[np.float64]
+    t: NDArray[np.float64]
+    tangent: NDArray[np.float64]
+    tool_length: NDArray[np.float64]
+    tool: NDArray[np.int32]
+    move_index: NDArray[np.int64]
+    source: str | None = None
+
+    def __len__(self) -> int:
+        return int(self.line.shape[0])
+
+    def poses_in_machine(self, work2machine: ArrayLike) -> NDArray[np.float64]:
+        """Poses in the machine frame for one placement or a batch of placements.
+
+        Parameters
+        ----------
+        work2machine : array_like, shape (4, 4) or (C, 4, 4)
+            Rigid transform(s) from the placement frame (the program's G54 frame) to the machine frame
+            [mm].
+
+        Returns
+        -------
+        ndarray, shape (N, 6) or (C, N, 6)
+            Placement-frame rows transformed; machine-frame rows (``in_machine_frame``) unchanged
+            [mm, rad]. When a transform has no rotation the angles are kept as they are (no wrapping);
+            otherwise they are recomputed from the composed rotation, in the ranges of
+            :func:`gcode_stiffness.frames.angles_from_rotation`.
+        """
+        w2m = np.asarray(work2machine, dtype=float)
+        single = w2m.ndim == 2
+        if w2m.shape[-2:] != (4, 4) or w2m.ndim not in (2, 3):
+            raise ValueError(f"work2machine must have shape (4, 4) or (C, 4, 4), got {w2m.shape}")
+        batch = w2m[None] if single else w2m
+        n_cand = batch.shape[0]
+        out = np.broadcast_to(self.poses, (n_cand, *self.poses.shape)).copy()
+        rows = ~self.in_machine_frame
+        if rows.any():
+            p = self.poses[rows]
+            rot = batch[:, :3, :3]
+            out[:, rows, :3] = np.einsum("cij,nj->cni", rot, p[:, :3]) + batch[:, None, :3, 3]
+            pure = np.all(np.abs(rot - np.eye(3)) < 1e-15, axis=(1, 2))
+            if not pure.all():
+                r_pose = rotation_matrix(p[:, 3], p[:, 4], p[:, 5])
+                for ci in np.flatnonzero(~pure):
+                    out[ci, rows, 3:] = angles_from_rotation(np.matmul(rot[ci], r_pose))
+        return out[0] if single else out
+
+    def to_frame(self) -> pd.DataFrame:
+        """The steps as a DataFrame with the columns of :data:`COLUMNS` (the CLI's output).
+
+        ``step`` counts from 0; ``motion`` is the name (``"rapid"``, ``"feed"``, ``"arc"``, ``"cycle"``,
+        ``"dwell"``); ``x, y, z`` [mm]; ``a, b, c`` **in degrees** (this is an output edge); ``feed``
+        [mm/min]; ``t`` [s]; ``tx, ty, tz`` the unit tangent.
+        """
+        names = np.asarray(MOTION_NAMES, dtype=object)
+        return pd.DataFrame(
+            {
+                "step": np.arange(len(self), dtype=np.int64),
+                "line": self.line,
+                "motion": names[self.motion],
+                "x": self.poses[:, 0],
+                "y": self.poses[:, 1],
+                "z": self.poses[:, 2],
+                "a": self.poses[:, 3] * DEG_PER_RAD,
+                "b": self.poses[:, 4] * DEG_PER_RAD,
+                "c": self.poses[:, 5] * DEG_PER_RAD,
+                "feed": self.feed,
+                "t": self.t,
+                "tx": self.tangent[:, 0],
+                "ty": self.tangent[:, 1],
+                "tz": self.tangent[:, 2],
+            },
+            columns=list(COLUMNS),
+        )
+
+
+def _arc_geometry(moves: MoveTable, arc: NDArray[np.bool_]):
+    """Per-arc plane axes, centre, start angle, swept angle, radii and normal travel (arc rows only)."""
+    idx = np.flatnonzero(arc)
+    w = moves.plane_axis[idx].astype(np.int64)
+    u = _PLANE_U[w]
+    v = _PLANE_V[w]
+    start = moves.start[idx]
+    end = moves.end[idx]
+    center = moves.center[idx]
+    rows = np.arange(idx.size)
+    su = start[rows, u] - center[rows, u]
+    sv = start[rows, v] - center[rows, v]
+    eu = end[rows, u] - center[rows, u]
+    ev = end[rows, v] - center[rows, v]
+    r0 = np.hypot(su, sv)
+    r1 = np.hypot(eu, ev)
+    theta0 = np.arctan2(sv, su)
+    direction = moves.direction[idx].astype(float)
+    # Angle from start to end in the arc's direction, in [0, 2π).
+    sweep = np.mod(direction * (np.arctan2(ev, eu) - theta0), 2.0 * np.pi)
+    full = np.hypot(eu - su, ev - sv) <= _FULL_CIRCLE_TOL_MM
+    sweep = np.where(full, 2.0 * np.pi, sweep)
+    sweep = direction * (sweep + 2.0 * np.pi * moves.turns[idx])
+    h = end[rows, w] - start[rows, w]
+    return idx, u, v, w, center, theta0, sweep, r0, r1, h
+
+
+def _check_options(step_mm: float, chord_tol_mm: float, step_rad: float | None) -> None:
+    if not (math.isfinite(step_mm) and step_mm > 0):
+        raise ValueError(f"step_mm must be a positive finite length, got {step_mm!r}")
+    if not (math.isfinite(chord_tol_mm) and chord_tol_mm > 0):
+        raise ValueError(f"chord_tol_mm must be a positive finite length, got {chord_tol_mm!r}")
+    if step_rad is not None and not (math.isfinite(step_rad) and step_rad > 0):
+        raise ValueError(f"step_rad must be a positive finite angle, got {step_rad!r}")
+
+
+def interpolate(
+    moves: MoveTable,
+    *,
+    step_mm: float = 1.0,
+    chord_tol_mm: float = 0.01,
+    step_rad: float | None = None,
+    include_start: bool = True,
+    t_start: float = 0.0,
+    move_index_start: int = 0,
+) -> Toolpath:
+    """Interpolate moves into steps (see the module docstring for the rules).
+
+    Parameters
+    ----------
+    moves : MoveTable
+        M moves of a program (or one chunk of it).
+    step_mm : float
+        Largest distance between consecutive steps along a move [mm].
+    chord_tol_mm : float
+        Largest distance between an arc and the chord between consecutive steps [mm].
+    step_rad : float or None
+        Largest change of any of a, b, c between consecutive steps [rad]; ``None``: no angular limit.
+    include_start : bool
+        Begin with a step at the start of the first move.
+    t_start : float
+        Time at the start of the first move [s] (for chunked interpolation).
+    move_index_start : int
+        Row number of the first move in the whole program (for chunked interpolation).
+
+    Returns
+    -------
+    Toolpath
+        ``include_start + Σ n_i`` steps.
+
+    Raises
+    ------
+    ValueError
+        If a step or tolerance is not positive and finite.
+    """
+    _check_options(step_mm, chord_tol_mm, step_rad)
+    m = len(moves)
+    start = moves.start
+    end = moves.end
+    delta = end - start
+    length = np.linalg.norm(delta[:, :3], axis=1)
+    arc = moves.motion == ARC
+    count = np.ceil(length / step_mm)
+    if step_rad is not None:
+        count = np.maximum(count, np.ceil(np.max(np.abs(delta[:, 3:]), axis=1, initial=0.0) / step_rad))
+    geometry = None
+    if arc.any():
+        geometry = _arc_geometry(moves, arc)
+        idx, _u, _v, _w, _c, _t0, sweep, r0, r1, h = geometry
+        r_max = np.maximum(r0, r1)
+        r_mean = 0.5 * (r0 + r1)
+        arc_len = np.hypot(r_mean * sweep, h)
+        length = length.copy()
+        length[idx] = arc_len
+        cos_half = np.clip(1.0 - chord_tol_mm / np.maximum(r_max, 1e-300), -1.0, 1.0)
+        seg_angle = np.minimum(2.0 * np.arccos(cos_half), _MAX_SEGMENT_ANGLE)
+        n_chord = np.ceil(np.abs(sweep) / seg_angle)
+        n_step = np.ceil(arc_len / step_mm)
+        if step_rad is not None:
+            n_step = np.maximum(n_step, count[idx])
+        count[idx] = np.maximum(n_chord, n_step)
+    count[moves.motion == DWELL] = 1
+    n = np.maximum(count, 1).astype(np.int64)
+
+    lead = 1 if (include_start and m > 0) else 0
+    total = lead + int(n.sum())
+    move_of_step = np.empty(total, dtype=np.int64)
+    s = np.empty(total)
+    if lead:
+        move_of_step[0] = 0
+        s[0] = 0.0
+    move_of_step[lead:] = np.repeat(np.arange(m, dtype=np.int64), n)
+    first_of_move = np.cumsum(n) - n
+    k = np.arange(total - lead, dtype=np.int64) - np.repeat(first_of_move, n) + 1
+    s[lead:] = k / n[move_of_step[lead:]]
+
+    sc = s[:, None]
+    poses = start[move_of_step] + sc * delta[move_of_step]
+    line_dir = np.full((m, 3), np.nan)
+    moving = length > 0
+    line_dir[moving] = delta[moving, :3] / length[moving, None]
+    tangent = line_dir[move_of_step]
+
+    if geometry is not None:
+        idx, u, v, w, center, theta0, sweep, r0, r1, h = geometry
+        arc_slot = np.full(m, -1, dtype=np.int64)
+        arc_slot[idx] = np.arange(idx.size)
+        steps = np.flatnonzero(arc[move_of_step])
+        j = arc_slot[move_of_step[steps]]
+        sj = s[steps]
+        theta = theta0[j] + sweep[j] * sj
+        dr = r1[j] - r0[j]
+        r = r0[j] + dr * sj
+        cos_t, sin_t = np.cos(theta), np.sin(theta)
+        uj, vj, wj = u[j], v[j], w[j]
+        cj = center[j]
+        rows = np.arange(j.size)
+        poses[steps, uj] = cj[rows, uj] + r * cos_t
+        poses[steps, vj] = cj[rows, vj] + r * sin_t
+        # d/ds of (u, v, w): the spiral radius, the rotation and the helix pitch.
+        d = np.empty((j.size, 3))
+        d[rows, uj] = dr * cos_t - r * sweep[j] * sin_t
+        d[rows, vj] = dr * sin_t + r * sweep[j] * cos_t
+        d[rows, wj] = h[j]
+        norm = np.linalg.norm(d, axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tangent[steps] = np.where(norm[:, None] > 0, d / norm[:, None], np.nan)
+        # The last step of an arc is its programmed end point exactly.
+        last = sj == 1.0
+        poses[steps[last], :3] = end[move_of_step[steps[last]], :3]
+
+    t_before = t_start + np.cumsum(moves.duration) - moves.duration
+    t = t_before[move_of_step] + s * moves.duration[move_of_step]
+    return Toolpath(
+        poses=poses,
+        in_machine_frame=moves.in_machine_frame[move_of_step],
+        line=moves.line[move_of_step],
+        motion=moves.motion[move_of_step],
+        cutting=moves.cutting[move_of_step],
+        feed=moves.feed[move_of_step],
+        t=t,
+        tangent=tangent,
+        tool_length=moves.tool_length[move_of_step],
+        tool=moves.tool[move_of_step],
+        move_index=move_of_step + move_index_start,
+        source=moves.source,
+    )
+
+
+def iter_interpolate(
+    chunks: Iterable[MoveTable],
+    *,
+    step_mm: float = 1.0,
+    chord_tol_mm: float = 0.01,
+    step_rad: float | None = None,
+    include_start: bool = True,
+) -> Iterator[Toolpath]:
+    """Interpolate consecutive chunks of one program, one :class:`Toolpath` per chunk.
+
+    The concatenation of the yielded tool paths equals ``interpolate`` of the concatenated chunks: time
+    and move indices continue across chunks, and only the first non-empty chunk gets the start step.
+
+    Parameters
+    ----------
+    chunks : iterable of MoveTable
+        Consecutive pieces of one program's move table (e.g. from a streaming reader).
+    step_mm, chord_tol_mm, step_rad, include_start
+        As for :func:`interpolate`.
+
+    Yields
+    ------
+    Toolpath
+        The steps of each chunk (empty chunks give empty tool paths).
+    """
+    _check_options(step_mm, chord_tol_mm, step_rad)
+    t0 = 0.0
+    offset = 0
+    first = include_start
+    for chunk in chunks:
+        path = interpolate(
+            chunk,
+            step_mm=step_mm,
+            chord_tol_mm=chord_tol_mm,
+            step_rad=step_rad,
+            include_start=first,
+            t_start=t0,
+            move_index_start=offset,
+        )
+        if len(chunk):
+            first = False
+            t0 = t0 + float(np.sum(chunk.duration))
+            offset += len(chunk)
+        yield path
