@@ -1,0 +1,146 @@
+"""Machine-file loading and validation (issue 2: a dozen kinds of bad file, one-line errors with key and reason)."""
+
+from __future__ import annotations
+
+import filecmp
+import re
+import tomllib
+
+import numpy as np
+import pytest
+import tomli_w
+
+from gcode_stiffness.errors import MachineSpecError
+from gcode_stiffness.machine.spec import load_machine, machine_from_dict
+from tests.conftest import MACHINES, SHARED
+
+
+@pytest.mark.parametrize("name", ["ingersoll-nist", "masory-normalized", "masory-normalized-nominal"])
+def test_sample_machines_are_the_reference_files_unchanged_and_load(name):
+    reference = SHARED / "reference" / f"{name}.toml"
+    if reference.exists():
+        assert filecmp.cmp(reference, MACHINES / f"{name}.toml", shallow=False)
+    m = load_machine(MACHINES / f"{name}.toml")
+    assert m.base_joints.shape == (6, 3) and m.platform_joints.shape == (6, 3)
+    assert np.allclose(np.linalg.norm(m.base_joint_axes, axis=1), 1.0)
+    assert not m.base_joints.flags.writeable
+
+
+def test_units_are_converted_at_the_edge(ingersoll):
+    """Clinton et al. (1996) eq. 6 values: 46.5e6 N/m at L1 = 2561.6 mm, 32.5e6 N/m at L2 = 3213.2 mm."""
+    law = ingersoll.strut_law
+    assert law.stiffness(np.array([2561.6, 3213.2])) == pytest.approx([46500.0, 32500.0])
+    assert ingersoll.platform_element_stiffness == pytest.approx(1.0e7)  # 1e10 N/m in N/mm
+    assert ingersoll.base_max_angle == pytest.approx(np.full(6, np.deg2rad(20)))
+
+
+def test_perpendicular_mounting_normal_points_along_the_struts_at_home(masory):
+    """Masory & Wang eq. 5a/5b; the normal's sign makes an acute angle with the strut at home."""
+    from gcode_stiffness.machine.kinematics import inverse_kinematics
+
+    st = inverse_kinematics(masory, masory.home)
+    assert np.all(np.einsum("ki,ki->k", st.strut_dirs_in_machine[0], masory.base_joint_axes) > 0)
+    assert np.allclose(masory.base_joint_axes, [0, 0, 1])
+
+
+def test_perpendicular_mounting_works_for_a_hanging_hexapod(masory):
+    """Mirror the normalized platform so it hangs below its base: the normals must flip to -z."""
+    data = dict(masory.raw)
+    data["geometry"] = dict(data["geometry"], home=[0.0, 0.0, -5.638755, 0.0, 0.0, 0.0])
+    hanging = machine_from_dict(data)
+    assert np.allclose(hanging.base_joint_axes, [0, 0, -1])
+    assert np.allclose(hanging.platform_joint_axes, [0, 0, -1])
+
+
+def test_nominal_mounting_is_the_leg_direction_at_mid_stroke(masory_nominal):
+    """Masory & Wang eq. 6: direction of each leg at 0.5 (Lmin + Lmax) = 6 with no rotation."""
+    from gcode_stiffness.machine.kinematics import inverse_kinematics
+
+    st = inverse_kinematics(masory_nominal, masory_nominal.home)  # home has every leg at 6
+    assert st.lengths[0] == pytest.approx(np.full(6, 6.0), abs=1e-5)
+    assert np.allclose(st.strut_dirs_in_machine[0], masory_nominal.base_joint_axes, atol=1e-6)
+
+
+def _write(tmp_path, data, name="m.toml"):
+    path = tmp_path / name
+    path.write_bytes(tomli_w.dumps(data).encode())
+    return path
+
+
+def _base():
+    return tomllib.loads((MACHINES / "ingersoll-nist.toml").read_text())
+
+
+def _set(data, dotted, value):
+    *parents, leaf = dotted.split(".")
+    node = data
+    for p in parents:
+        node = node.setdefault(p, {})
+    if value is _DELETE:
+        del node[leaf]
+    else:
+        node[leaf] = value
+    return data
+
+
+_DELETE = object()
+
+BAD_FILES = [
+    # (what, dotted key to change, new value, expected key in message, expected reason fragment)
+    ("unknown top-level key", "colour", "red", "colour", "unknown key"),
+    ("typo in a limit", "struts.length_max_mn", 3000, "struts.length_max_mn", "unknown key"),
+    ("joint table 5x3", "geometry.base_joints", [[0, 0, 0]] * 5, "geometry.base_joints", "6 x 3 array, got 5 items"),
+    ("joint row of 2", "geometry.platform_joints", [[1, 2, 0]] * 5 + [[1, 2]], "geometry.platform_joints[5]",
+     "3 array, got 2 items"),
+    ("not a number", "geometry.tool_tip", [0, "x", 0], "geometry.tool_tip[1]", "must be a number"),
+    ("NaN", "struts.k1_N_per_m", float("nan"), "struts.k1_N_per_m", "must be finite"),
+    ("non-positive stiffness", "struts.k2_N_per_m", -5.0, "struts.k2_N_per_m", "must be positive"),
+    ("min >= max per strut", "struts.length_max_mm", [3750, 3750, 3750, 2000, 3750, 3750], "struts.length_max_mm[3]",
+     "must exceed length_min_mm"),
+    ("unknown mounting", "joints.mounting", "sideways", "joints.mounting", "must be one of"),
+    ("missing section", "limits", _DELETE, "limits", "missing"),
+    ("equal reference lengths", "struts.L2_mm", 2561.6, "struts.L2_mm", "must differ from L1_mm"),
+    ("zero spindle axis", "geometry.spindle_axis", [0, 0, 0], "geometry.spindle_axis", "zero vector"),
+    ("coincident joints", "geometry.base_joints",
+     [[1, 0, 0], [0, 1, 0], [1, 0, 0], [3, 3, 0], [4, 1, 0], [5, 2, 0]], "geometry.base_joints[2]", "coincides"),
+    ("explicit axes with another mounting", "joints.base_axes", [[0, 0, 1]] * 6, "joints.base_axes",
+     'use mounting = "explicit"'),
+    ("condition limit <= 1", "limits.max_condition_number", 0.5, "limits.max_condition_number", "must exceed 1"),
+    ("bad work offset", "work_offsets.G60", [0, 0, 0], "work_offsets.G60", "unknown work offset"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("what,key,value,expect_key,expect_reason", BAD_FILES, ids=[b[0] for b in BAD_FILES])
+def test_bad_machine_files_give_one_line_errors_naming_key_and_reason(
+    tmp_path, what, key, value, expect_key, expect_reason
+):
+    path = _write(tmp_path, _set(_base(), key, value))
+    with pytest.raises(MachineSpecError) as info:
+        load_machine(path)
+    message = str(info.value)
+    assert "\n" not in message
+    assert message.startswith(f"{path}: {expect_key}: "), message
+    assert expect_reason in message, message
+
+
+def test_invalid_toml_names_line(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text('name = "x"\n[geometry\nbase_joints = 1\n')
+    with pytest.raises(MachineSpecError) as info:
+        load_machine(path)
+    assert re.match(rf"{re.escape(str(path))}: not valid TOML: .*line 2", str(info.value))
+
+
+def test_missing_file_and_folder(tmp_path):
+    with pytest.raises(MachineSpecError, match="file not found"):
+        load_machine(tmp_path / "nope.toml")
+    with pytest.raises(MachineSpecError, match="is a folder"):
+        load_machine(tmp_path)
+
+
+def test_work_offsets_extension(tmp_path):
+    data = _set(_base(), "work_offsets.G54", [10, 20, 30])
+    data["work_offsets"]["G59.1"] = [1, 2, 3, 0, 0, 90]
+    m = load_machine(_write(tmp_path, data))
+    assert m.work_offsets["G54"] == pytest.approx((10, 20, 30, 0, 0, 0))
+    assert m.work_offsets["G59.1"][5] == pytest.approx(np.pi / 2)
