@@ -49,12 +49,18 @@ def add_output_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--force", action="store_true", help="overwrite an existing output file")
 
 
-def format_frame(frame: pd.DataFrame, fmt: str, float_digits: int = 6) -> str:
-    """Render a DataFrame as an aligned table, CSV or JSON records."""
+def format_frame(frame: pd.DataFrame, fmt: str, float_digits: int | None = None) -> str:
+    """Render a DataFrame as an aligned table, CSV or JSON records.
+
+    Machine-readable formats keep 12 significant digits (no silent loss of a programmed coordinate); the
+    table shows 7 unless ``float_digits`` says otherwise.
+    """
+    if float_digits is None:
+        float_digits = 7 if fmt == "table" else 12
     if fmt == "csv":
         return frame.to_csv(index=False, float_format=f"%.{float_digits}g", lineterminator="\n")
     if fmt == "json":
-        records = json.loads(frame.to_json(orient="records", double_precision=10))
+        records = json.loads(frame.to_json(orient="records", double_precision=12))
         return json.dumps(records, indent=2) + "\n"
     with pd.option_context("display.max_rows", None, "display.max_columns", None, "display.width", 250):
         return frame.to_string(index=False, float_format=lambda v: f"{v:.{float_digits}g}") + "\n"
