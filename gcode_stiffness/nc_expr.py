@@ -1,0 +1,340 @@
+"""A small, safe evaluator for LinuxCNC (RS274NGC) ``[ ]`` expressions and ``#`` parameters.
+
+NC files are untrusted input, so nothing here uses Python's ``eval``: expressions are parsed by a hand-written
+precedence-climbing parser into nested tuples and evaluated by a tree walk over a fixed set of operators and functions.
+
+Grammar (case-insensitive, blanks ignored, as in LinuxCNC's ``read_real_expression``)::
+
+    expression := '[' binary ']'
+    binary     := unary { op unary }           precedence (high to low, all left-associative):
+                                               **  |  * / MOD  |  + -  |  EQ NE GT GE LT LE  |  AND OR XOR
+    unary      := ('-' | '+') unary | number | parameter | expression | function
+    parameter  := '#' ( integer | '<' name '>' | parameter | expression )
+    function   := ABS|ACOS|ASIN|COS|EXP|FIX|FUP|LN|ROUND|SIN|SQRT|TAN  expression
+                | ATAN expression '/' expression  |  EXISTS '[' '#<' name '>' ']'
+
+Trigonometric functions take and return degrees (LinuxCNC). Comparisons and logic give 1.0 or 0.0.
+``MOD`` follows LinuxCNC: ``fmod`` made non-negative. ``ROUND`` rounds half away from zero, ``FIX`` is floor,
+``FUP`` is ceiling. Domain errors (division by zero, ``SQRT`` of a negative number, ``LN`` of a non-positive one,
+``ACOS``/``ASIN`` outside [-1, 1], overflow) raise :class:`ExprError` with the column, which the interpreter turns
+into an :class:`~gcode_stiffness.errors.NCProgramError`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+__all__ = ["ExprError", "ParamSource", "evaluate", "parse_expression", "parse_number", "parse_parameter"]
+
+#: Expression nesting limit: deeper input is rejected (and Python's recursion limit is never reached).
+MAX_DEPTH = 100
+
+
+class ExprError(Exception):
+    """A malformed or non-evaluable expression; ``column`` is 1-based."""
+
+    def __init__(self, column: int, reason: str) -> None:
+        super().__init__(reason)
+        self.column = column
+        self.reason = reason
+
+
+class ParamSource(Protocol):
+    """What :func:`evaluate` reads parameters from (the interpreter's parameter state)."""
+
+    def get_numbered(self, index: float, column: int) -> float: ...
+
+    def get_named(self, name: str, column: int) -> float: ...
+
+    def has_named(self, name: str) -> bool: ...
+
+
+_FUNCS1 = {"abs", "acos", "asin", "cos", "exp", "fix", "fup", "ln", "round", "sin", "sqrt", "tan"}
+#: Binary operators: name -> precedence.
+_BINOPS = {
+    "**": 6,
+    "*": 5,
+    "/": 5,
+    "mod": 5,
+    "+": 4,
+    "-": 4,
+    "eq": 3,
+    "ne": 3,
+    "gt": 3,
+    "ge": 3,
+    "lt": 3,
+    "le": 3,
+    "and": 2,
+    "or": 2,
+    "xor": 2,
+}
+_DIGITS = "0123456789"
+
+
+def _skip(low: str, pos: int) -> int:
+    n = len(low)
+    while pos < n and low[pos] in " \t":
+        pos += 1
+    return pos
+
+
+def parse_number(low: str, pos: int) -> tuple[float, int] | None:
+    """Read an unsigned decimal number (``12``, ``1.``, ``.5``, ``1.25``) at ``pos``; None if there is none.
+
+    Blanks are not allowed inside the number. Returns the value and the position after it.
+    """
+    n = len(low)
+    start = pos
+    while pos < n and low[pos] in _DIGITS:
+        pos += 1
+    if pos < n and low[pos] == ".":
+        pos += 1
+        while pos < n and low[pos] in _DIGITS:
+            pos += 1
+    text = low[start:pos]
+    if text in ("", "."):
+        return None
+    return float(text), pos
+
+
+def _read_name(text: str, pos: int) -> tuple[str, int]:
+    """Read ``<name>`` starting at ``pos`` (which is at ``<``); blanks dropped, lower-cased (LinuxCNC)."""
+    end = text.find(">", pos + 1)
+    if end < 0:
+        raise ExprError(pos + 1, "Named parameter not terminated (missing '>')")
+    name = "".join(text[pos + 1 : end].split()).lower()
+    if not name:
+        raise ExprError(pos + 1, "Empty parameter name")
+    return name, end + 1
+
+
+def parse_parameter(text: str, low: str, pos: int, depth: int = 0) -> tuple[tuple, int]:
+    """Parse a parameter reference at ``pos`` (which is at ``#``); returns ``(node, end)``."""
+    if depth > MAX_DEPTH:
+        raise ExprError(pos + 1, "Expression nested too deeply")
+    p = _skip(low, pos + 1)
+    if p < len(low) and low[p] == "<":
+        name, end = _read_name(text, p)
+        return ("named", name, pos + 1), end
+    if p < len(low) and low[p] in _DIGITS:
+        num = parse_number(low, p)
+        assert num is not None
+        return ("num", ("const", num[0]), pos + 1), num[1]
+    if p < len(low) and low[p] == "#":
+        inner, end = parse_parameter(text, low, p, depth + 1)
+        return ("num", inner, pos + 1), end
+    if p < len(low) and low[p] == "[":
+        inner, end = parse_expression(text, low, p, depth + 1)
+        return ("num", inner, pos + 1), end
+    raise ExprError(p + 1, "Bad parameter reference after '#'")
+
+
+def parse_expression(text: str, low: str, pos: int, depth: int = 0) -> tuple[tuple, int]:
+    """Parse a bracketed expression at ``pos`` (which is at ``[``); returns ``(node, end)``.
+
+    ``low`` is ``text.lower()`` (same length; the scanner rejects non-ASCII outside comments).
+    """
+    if depth > MAX_DEPTH:
+        raise ExprError(pos + 1, "Expression nested too deeply")
+    node, p = _parse_binary(text, low, pos + 1, 0, depth + 1)
+    p = _skip(low, p)
+    if p >= len(low) or low[p] != "]":
+        raise ExprError(p + 1, "Missing closing bracket ']' in expression")
+    return node, p + 1
+
+
+def _read_op(low: str, p: int) -> tuple[str, int] | None:
+    if low.startswith("**", p):
+        return "**", p + 2
+    c = low[p : p + 1]
+    if c in ("*", "/", "+", "-"):
+        return c, p + 1
+    for word in ("mod", "and", "xor", "eq", "ne", "gt", "ge", "lt", "le", "or"):
+        if low.startswith(word, p):
+            return word, p + len(word)
+    return None
+
+
+def _parse_binary(text: str, low: str, pos: int, min_prec: int, depth: int) -> tuple[tuple, int]:
+    left, p = _parse_unary(text, low, pos, depth)
+    while True:
+        p = _skip(low, p)
+        if p >= len(low):
+            return left, p
+        op = _read_op(low, p)
+        if op is None:
+            if low[p] == "]":
+                return left, p
+            raise ExprError(p + 1, f"Unknown operator or bad character {text[p]!r} in expression")
+        prec = _BINOPS[op[0]]
+        if prec <= min_prec:
+            return left, p
+        right, p = _parse_binary(text, low, op[1], prec, depth + 1)
+        left = ("bin", op[0], left, right, p + 1)
+
+
+def _parse_unary(text: str, low: str, pos: int, depth: int) -> tuple[tuple, int]:
+    if depth > MAX_DEPTH:
+        raise ExprError(pos + 1, "Expression nested too deeply")
+    p = _skip(low, pos)
+    if p >= len(low):
+        raise ExprError(p + 1, "Expression ends unexpectedly (missing ']')")
+    c = low[p]
+    if c == "-" or c == "+":
+        inner, end = _parse_unary(text, low, p + 1, depth + 1)
+        return (("neg", inner) if c == "-" else inner), end
+    if c == "[":
+        return parse_expression(text, low, p, depth + 1)
+    if c == "#":
+        return parse_parameter(text, low, p, depth + 1)
+    if c in _DIGITS or c == ".":
+        num = parse_number(low, p)
+        if num is None:
+            raise ExprError(p + 1, "Bad number format")
+        return ("const", num[0]), num[1]
+    if c.isalpha():
+        q = p
+        while q < len(low) and low[q].isalpha():
+            q += 1
+        name = low[p:q]
+        r = _skip(low, q)
+        if name == "exists":
+            if not low.startswith("[", r):
+                raise ExprError(r + 1, "EXISTS needs [#<name>]")
+            s = _skip(low, r + 1)
+            if not low.startswith("#", s):
+                raise ExprError(s + 1, "EXISTS needs a named parameter #<name>")
+            s = _skip(low, s + 1)
+            if not low.startswith("<", s):
+                raise ExprError(s + 1, "EXISTS needs a named parameter #<name>")
+            pname, s = _read_name(text, s)
+            s = _skip(low, s)
+            if not low.startswith("]", s):
+                raise ExprError(s + 1, "Missing closing bracket ']' after EXISTS argument")
+            return ("exists", pname), s + 1
+        if name == "atan":
+            if not low.startswith("[", r):
+                raise ExprError(r + 1, "ATAN needs [y]/[x]")
+            y, s = parse_expression(text, low, r, depth + 1)
+            s = _skip(low, s)
+            if not low.startswith("/", s):
+                raise ExprError(s + 1, "ATAN needs [y]/[x] (missing '/')")
+            s = _skip(low, s + 1)
+            if not low.startswith("[", s):
+                raise ExprError(s + 1, "ATAN needs [y]/[x]")
+            x, s = parse_expression(text, low, s, depth + 1)
+            return ("atan", y, x), s
+        if name in _FUNCS1:
+            if not low.startswith("[", r):
+                raise ExprError(r + 1, f"{name.upper()} needs a bracketed argument")
+            arg, s = parse_expression(text, low, r, depth + 1)
+            return ("f", name, arg, p + 1), s
+        raise ExprError(p + 1, f"Unknown function or word {text[p:q]!r} in expression")
+    raise ExprError(p + 1, f"Bad character {text[p]!r} in expression")
+
+
+def _finite(value: float, column: int) -> float:
+    if math.isfinite(value):
+        return value
+    raise ExprError(column, "Expression result is not a finite number")
+
+
+def evaluate(node: tuple, params: ParamSource) -> float:
+    """Evaluate a parsed node against ``params``; raises :class:`ExprError` on domain errors."""
+    kind = node[0]
+    if kind == "const":
+        return node[1]
+    if kind == "num":
+        return params.get_numbered(evaluate(node[1], params), node[2])
+    if kind == "named":
+        return params.get_named(node[1], node[2])
+    if kind == "neg":
+        return -evaluate(node[1], params)
+    if kind == "bin":
+        _, op, ln, rn, col = node
+        a = evaluate(ln, params)
+        b = evaluate(rn, params)
+        try:
+            if op == "+":
+                return _finite(a + b, col)
+            if op == "-":
+                return _finite(a - b, col)
+            if op == "*":
+                return _finite(a * b, col)
+            if op == "/":
+                if b == 0.0:
+                    raise ExprError(col, "Attempt to divide by zero")
+                return _finite(a / b, col)
+            if op == "mod":
+                if b == 0.0:
+                    raise ExprError(col, "Attempt to divide by zero (MOD)")
+                r = math.fmod(a, b)
+                return r + abs(b) if r < 0.0 else r
+            if op == "**":
+                if a < 0.0 and b != math.floor(b):
+                    raise ExprError(col, "Attempt to raise negative to non-integer power")
+                if a == 0.0 and b < 0.0:
+                    raise ExprError(col, "Attempt to divide by zero (zero to a negative power)")
+                return _finite(math.pow(a, b), col)
+        except OverflowError:
+            raise ExprError(col, "Expression result is not a finite number") from None
+        if op == "eq":
+            return 1.0 if a == b else 0.0
+        if op == "ne":
+            return 1.0 if a != b else 0.0
+        if op == "gt":
+            return 1.0 if a > b else 0.0
+        if op == "ge":
+            return 1.0 if a >= b else 0.0
+        if op == "lt":
+            return 1.0 if a < b else 0.0
+        if op == "le":
+            return 1.0 if a <= b else 0.0
+        if op == "and":
+            return 1.0 if (a != 0.0 and b != 0.0) else 0.0
+        if op == "or":
+            return 1.0 if (a != 0.0 or b != 0.0) else 0.0
+        if op == "xor":
+            return 1.0 if ((a != 0.0) != (b != 0.0)) else 0.0
+        raise AssertionError(op)  # pragma: no cover - the parser only makes the operators above
+    if kind == "f":
+        _, name, arg, col = node
+        v = evaluate(arg, params)
+        if name == "abs":
+            return abs(v)
+        if name == "sin":
+            return math.sin(math.radians(v))
+        if name == "cos":
+            return math.cos(math.radians(v))
+        if name == "tan":
+            return _finite(math.tan(math.radians(v)), col)
+        if name == "acos" or name == "asin":
+            if v < -1.0 or v > 1.0:
+                raise ExprError(col, f"Argument to {name.upper()} out of range")
+            return math.degrees(math.acos(v) if name == "acos" else math.asin(v))
+        if name == "sqrt":
+            if v < 0.0:
+                raise ExprError(col, "Attempt to take square root of negative number")
+            return math.sqrt(v)
+        if name == "ln":
+            if v <= 0.0:
+                raise ExprError(col, "Attempt to take natural log of zero or negative value")
+            return math.log(v)
+        if name == "exp":
+            try:
+                return _finite(math.exp(v), col)
+            except OverflowError:
+                raise ExprError(col, "Expression result is not a finite number") from None
+        if name == "fix":
+            return float(math.floor(v))
+        if name == "fup":
+            return float(math.ceil(v))
+        if name == "round":
+            return float(math.floor(abs(v) + 0.5)) * (1.0 if v >= 0.0 else -1.0)
+        raise AssertionError(name)  # pragma: no cover
+    if kind == "atan":
+        return math.degrees(math.atan2(evaluate(node[1], params), evaluate(node[2], params)))
+    if kind == "exists":
+        return 1.0 if params.has_named(node[1]) else 0.0
+    raise AssertionError(kind)  # pragma: no cover
