@@ -198,9 +198,12 @@ def tip_stiffness(
     groups = [(float(v), np.flatnonzero(tl == v)) for v in np.unique(tl[np.isfinite(tl)])]
     for length, idx in groups:
         truss = _platform_truss(machine, length) if model == "truss" else None
-        tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
+        if idx.size == n:  # one tool length for all poses (the usual case): slices, no fancy indexing
+            tasks = [slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK)]
+        else:
+            tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
 
-        def run(sel: NDArray[np.int64], length: float = length, truss: _Truss | None = truss) -> None:
+        def run(sel: slice | NDArray[np.int64], length: float = length, truss: _Truss | None = truss) -> None:
             c, ok, lens, ks = _kernel(machine, p[sel], length, truss)
             compliance[sel], valid[sel], lengths[sel], kstrut[sel] = c, ok, lens, ks
 
@@ -422,8 +425,7 @@ def _kernel(
         k = machine.strut_law.stiffness(lengths)
         jk = [col * k for col in jac]
         # K = Jᵀ diag(k) J, lower triangle
-        kmat = np.einsum("pkn,pkn->pn", np.stack([jk[a] for a, _ in _PAIRS]), np.stack([jac[b] for _, b in _PAIRS]))
-        low = {pair: kmat[i] for i, pair in enumerate(_PAIRS)}
+        low = {(a, b): (jk[a] * jac[b]).sum(axis=0) for a, b in _PAIRS}
         chol, ok = _cholesky_entries(low)
         w = _forward_unit_entries(chol)  # W = L⁻¹ E, w[i][j] (n,)
         comp = [[sum(w[i][a] * w[i][b] for i in range(6)) for b in range(3)] for a in range(3)]
