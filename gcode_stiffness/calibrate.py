@@ -544,6 +544,9 @@ class PlatformSweep:
         The refitted parameters [N/mm].
     refit : tuple of str
     metric : str
+    refit_at_bound : ndarray of bool, shape (S,)
+        True where a refitted parameter ended on the search bound (:data:`SEARCH_FACTOR`), i.e. the strut law
+        cannot make up for so soft a platform.
     """
 
     element_stiffness: Array
@@ -552,6 +555,7 @@ class PlatformSweep:
     refit_values: Array
     refit: tuple[str, ...]
     metric: str
+    refit_at_bound: NDArray[np.bool_]
 
 
 def sweep_platform(
@@ -606,7 +610,11 @@ def sweep_platform(
             )
         if progress is not None:
             progress(i + 1, ke.size)
-    return PlatformSweep(ke, fixed, refitted, values, refit, metric)
+    start_values = _current(machine, refit)
+    at_bound = np.array(
+        [bool(np.any(np.abs(np.log(v / start_values)) > _LOG_BOUND - math.log(1.01))) for v in values], dtype=bool
+    )
+    return PlatformSweep(ke, fixed, refitted, values, refit, metric, at_bound)
 
 
 # ------------------------------------------------------------------------------------------- writing

@@ -131,7 +131,7 @@ def load_measurements(path: str | PathLike[str]) -> Measurements:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a BOM from spreadsheet exports is not a column name
     except FileNotFoundError:
         raise DataFileError(str(path), None, "file not found") from None
     except IsADirectoryError:
