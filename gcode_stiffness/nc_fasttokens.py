@@ -3,7 +3,8 @@
 :func:`tokenize_line_fast` turns one line into the :class:`~gcode_stiffness.nc_blocks.Block` the strict
 tokenizer (:func:`gcode_stiffness.ncprogram.tokenize_line_strict`, on pygcode) would return, or ``None``
 when the line is outside the grammar below, so the strict path decides (and reports any error).
-:func:`tokenize_lines_fast` does the same for a list of lines at once and is the one the reader uses.
+:func:`tokenize_lines_fast` does the same for a list of lines at once (about three times faster), and
+:func:`iter_tokenize_fast` streams an iterable of lines through it chunk by chunk.
 
 Grammar accepted here (everything else gives ``None``)
 -----------------------------------------------------
@@ -11,7 +12,8 @@ Grammar accepted here (everything else gives ``None``)
   between words (``G90G20M03S2000``, ``X  0.0238``):
 
   - ``G``, ``M``: ``digits`` with at most one decimal (``G1``, ``G01``, ``G90.1``, ``M3``);
-  - ``N``, ``L``, ``T``: ``digits`` (no sign, no point);
+  - ``L``, ``T``: ``digits`` (no sign, no point);
+  - ``N``: ``digits``, and only as the first word of the line (comments may come before it);
   - ``A B C D F H I J K P Q R S U V W X Y Z``: ``-digits``, ``digits.digits``, ``.digits``,
     ``digits.`` with an optional leading ``-`` (no ``+``, no exponent);
 
@@ -19,10 +21,14 @@ Grammar accepted here (everything else gives ``None``)
   strict path, which rejects them). ``E`` and ``O`` words (o-words, Fanuc program numbers) are left to
   the strict path;
 * comments ``(text)`` (no nesting, closed on the same line) anywhere between words, and ``;text`` to
-  the end of the line, but not both kinds on one line (their precedence differs between dialects);
+  the end of the line, read left to right as the strict scanner does (a ``(`` after ``;`` belongs to the
+  ``;`` comment, a ``;`` inside ``( )`` to that comment); comment texts are kept unstripped;
 * a leading ``/`` (block delete), possibly after spaces;
 * a line that is just ``%`` (spaces around it allowed);
 * empty and blank lines.
+
+At most one ``G``, ``M``, ``F``, ``S`` and ``T`` word per line: pygcode (so the strict path) rejects two
+codes of one modal group and repeated codes, and this module does not copy its modal-group tables.
 
 Parameters ``#``, expressions ``[ ]``, ``+`` signs, polar words ``@ ^``, any other character, and
 whitespace other than spaces and tabs give ``None``.
@@ -43,32 +49,40 @@ import gc
 import operator
 import re
 from collections import deque
-from collections.abc import Sequence
-from itertools import compress, repeat
+from collections.abc import Iterable, Iterator, Sequence
+from itertools import compress, islice, repeat
 
 import numpy as np
 
 from gcode_stiffness.nc_blocks import Block, Word
 
-__all__ = ["tokenize_line_fast", "tokenize_lines_fast"]
+__all__ = ["iter_tokenize_fast", "tokenize_line_fast", "tokenize_lines_fast"]
 
 _FLOAT = r"-?(?:\d+\.?\d*|\.\d+)"
 # One word; group 1 is the letter, group 2 the number. (?![\d.]) keeps a number maximal and rejects
 # "X1.2.3" and "G1.25" (pygcode would silently split them).
 _WORD = (
     r"(?:([GMgm])[ \t]*(\d+(?:\.\d)?)"
-    r"|([NLTnlt])[ \t]*(\d+)"
+    r"|([LTlt])[ \t]*(\d+)"
     rf"|([ABCDFHIJKPQRSUVWXYZabcdfhijkpqrsuvwxyz])[ \t]*({_FLOAT})"
     r")(?![\d.])"
 )
+# The N line number: an unsigned integer, only as the first word of the line.
+_N_WORD = r"(?:([Nn])[ \t]*(\d+)(?![\d.]))"
 # Simpler form for scanning a line already validated: letter, spaces, number.
 _TOKEN = re.compile(r"([A-Za-z])[ \t]*(-?[\d.]+)")
-_PLAIN = re.compile(rf"[ \t]*(?:{_WORD}[ \t]*)*")
+_PLAIN = re.compile(rf"[ \t]*(?:{_N_WORD}[ \t]*)?(?:{_WORD}[ \t]*)*")
 _PLAIN_FULL = _PLAIN.fullmatch
+# pygcode rejects a block with two codes of one modal group ("G0 G1", "M3 M4") or one code twice ("F1 F2",
+# "T1 T2"), which the strict tokenizer reports. Rather than copy pygcode's modal-group tables, the fast path
+# takes only lines with at most one G, M, F, S and T word each; header lines like "G17 G21 G90" go strict.
+_ONCE = "GMFST"
+_REPEATED = re.compile(r"([GMFST]).*\1", re.IGNORECASE).search
 _TOKEN_ITER = _TOKEN.finditer
 
-# General scanner for lines with comments, "/" and "%": one alternative per token kind.
-_SCAN = re.compile(rf"[ \t]+|\(([^()]*)\)|;(.*)|{_WORD}", re.DOTALL)
+# General scanner for lines with comments, "/" and "%": one alternative per token kind. Left to right, as
+# the strict scanner: a "(" after ";" is part of the ";" comment, a ";" inside "( )" part of that comment.
+_SCAN = re.compile(rf"[ \t]+|\(([^()]*)\)|;(.*)|{_N_WORD}|{_WORD}", re.DOTALL)
 
 _new_word = Word.__new__
 _set_letter = Word.letter.__set__  # type: ignore[attr-defined]
@@ -96,6 +110,8 @@ def tokenize_line_fast(text: str, line: int) -> Block | None:
         of this module (see the module docstring); the caller then uses the strict tokenizer.
     """
     if _PLAIN_FULL(text) is not None:
+        if _REPEATED(text) is not None:
+            return None
         words = tuple([Word(m[1].upper(), float(m[2]), m.start() + 1) for m in _TOKEN_ITER(text)])
         return Block(line, text, words)
     return _tokenize_general(text, line)
@@ -106,8 +122,6 @@ def _tokenize_general(text: str, line: int) -> Block | None:
     stripped = text.strip(" \t")
     if stripped == "%":
         return Block(line, text, percent=True)
-    if ";" in text and ("(" in text or ")" in text):
-        return None
     pos = 0
     block_delete = False
     if stripped.startswith("/"):
@@ -128,8 +142,13 @@ def _tokenize_general(text: str, line: int) -> Block | None:
                 comments.append(m[2])
             else:
                 g = m.lastindex - 1
+                if g == 3 and words:  # N after another word
+                    return None
                 words.append(Word(m[g].upper(), float(m[g + 1]), m.start() + 1))
         pos = m.end()
+    letters = [w.letter for w in words]
+    if any(letters.count(c) > 1 for c in _ONCE):
+        return None
     return Block(line, text, tuple(words), tuple(comments), block_delete)
 
 
@@ -141,12 +160,17 @@ _CLASS[ord("\n")] = _NL
 _CLASS[np.frombuffer(b"0123456789", np.uint8)] = _DIG
 _CLASS[ord(".")] = _PT
 _CLASS[ord("-")] = _MI
-# Letter kinds: 1 float value, 2 G/M code, 3 unsigned integer (N, L, T). E and O stay _BAD.
+# Letter kinds: 1 float value, 2 G/M code, 3 unsigned integer (L, T), 4 the N line number (an unsigned
+# integer and the first word). E and O stay _BAD.
 _KIND = np.zeros(256, dtype=np.int8)
-for _letters, _kind in (("ABCDFHIJKPQRSUVWXYZ", 1), ("GM", 2), ("NLT", 3)):
+for _letters, _kind in (("ABCDFHIJKPQRSUVWXYZ", 1), ("GM", 2), ("LT", 3), ("N", 4)):
     for _c in _letters + _letters.lower():
         _KIND[ord(_c)] = _kind
         _CLASS[ord(_c)] = _LET
+# Letters that may appear once per line on the fast path (see _ONCE); their slot in a per-line count.
+_ONCE_SLOT = np.full(256, -1, dtype=np.int64)
+for _i, _c in enumerate("GMFST"):
+    _ONCE_SLOT[ord(_c)] = _ONCE_SLOT[ord(_c.lower())] = _i
 _UPPER = np.arange(256, dtype=np.uint8)
 _UPPER[ord("a") : ord("z") + 1] -= 32
 
@@ -161,12 +185,17 @@ def _plain_tokens(lines: Sequence[str]):
     ascii_ok = list(map(str.isascii, lines))
     if not all(ascii_ok):
         lines = [t if ok else "#" for t, ok in zip(lines, ascii_ok, strict=True)]
-    raw = np.frombuffer("\n".join(lines).encode("ascii"), dtype=np.uint8)
+    # A trailing newline ends the last line too, so line i is the text before the i-th newline.
+    joined = "\n".join(lines) + "\n"
+    if joined.count("\n") != n:  # a "line" with a newline inside: leave such lines to the strict path
+        lines = ["#" if "\n" in t else t for t in lines]
+        joined = "\n".join(lines) + "\n"
+    raw = np.frombuffer(joined.encode("ascii"), dtype=np.uint8)
     cls = _CLASS[raw]
     nl_pos = np.flatnonzero(cls == _NL)
     line_start = np.empty(n, dtype=np.int64)
     line_start[0] = 0
-    line_start[1:] = nl_pos + 1
+    line_start[1:] = nl_pos[:-1] + 1
     isnum = cls >= _DIG
     prev_num = np.empty_like(isnum)
     prev_num[0] = False
@@ -204,7 +233,13 @@ def _plain_tokens(lines: Sequence[str]):
     n_dig = e - s + 1 - n_pt - minus
     run_bad = ~prev_is_let | (n_pt > 1) | (n_dig == 0)
     run_bad |= (kind >= 2) & minus
-    run_bad |= (kind == 3) & (n_pt > 0)
+    run_bad |= (kind >= 3) & (n_pt > 0)
+    # N only as the first word: the letter starts the line (blanks removed).
+    n_letter = s[kind == 4] - 1
+    not_first = np.zeros(n_letter.size, dtype=bool)
+    inner = n_letter > 0
+    not_first[inner] = c[n_letter[inner] - 1] != _NL
+    run_bad[np.flatnonzero(kind == 4)[not_first]] = True
     # G/M: "digits" or "digits.digit"
     run_bad |= (kind == 2) & (n_pt == 1) & ((c[e - 1] != _PT) | (c[s] == _PT))
     plain = np.ones(n, dtype=bool)
@@ -215,6 +250,11 @@ def _plain_tokens(lines: Sequence[str]):
     let_idx = np.flatnonzero(is_let)
     letter_pos = kept_pos[let_idx]
     letter_line = kept_line[let_idx]
+    # At most one G, M, F, S and T word per line (pygcode's block check; see _ONCE).
+    once = _ONCE_SLOT[raw[letter_pos]]
+    sel = once >= 0
+    repeated = np.bincount(letter_line[sel] * 5 + once[sel], minlength=5 * n).reshape(n, 5).max(axis=1) > 1
+    plain &= ~repeated
     numbers = np.where(isnum, raw, np.uint8(32)).tobytes().split()
     if not plain.all():
         letter_ok = plain[letter_line]
@@ -297,3 +337,35 @@ def tokenize_lines_fast(lines: Sequence[str], first_line: int = 1) -> list[Block
     finally:
         if gc_was_enabled:
             gc.enable()
+
+
+def iter_tokenize_fast(
+    lines: Iterable[str], first_line: int = 1, chunk_lines: int = 8192
+) -> Iterator[tuple[int, str, Block | None]]:
+    """Stream ``(line number, text, block or None)`` for an iterable of lines, tokenizing in chunks.
+
+    The per-line interface of :func:`tokenize_line_fast` at the speed of :func:`tokenize_lines_fast`:
+    lines are read ``chunk_lines`` at a time (so memory stays bounded on huge files) and tokenized together.
+    Where the block is ``None`` the caller runs the strict tokenizer on ``text``.
+
+    Parameters
+    ----------
+    lines : iterable of str
+        The program's lines, without their newlines (e.g. a generator over an open file).
+    first_line : int
+        1-based number of the first line.
+    chunk_lines : int
+        Lines tokenized per batch.
+
+    Yields
+    ------
+    tuple of (int, str, Block or None)
+    """
+    it = iter(lines)
+    number = first_line
+    while True:
+        chunk = list(islice(it, chunk_lines))
+        if not chunk:
+            return
+        yield from zip(range(number, number + len(chunk)), chunk, tokenize_lines_fast(chunk, number), strict=True)
+        number += len(chunk)

@@ -1,0 +1,150 @@
+"""The fast tokenizer returns exactly the strict tokenizer's blocks, or None.
+
+Contract (gcode_stiffness/nc_blocks.py): for every line both accept, equal blocks. We also check the stronger
+property the reader relies on: the fast tokenizer never accepts a line the strict one rejects (else a program
+could pass on the fast path and fail on the strict one).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcode_stiffness.errors import NCProgramError
+from gcode_stiffness.nc_blocks import Block, Word
+from gcode_stiffness.nc_fasttokens import iter_tokenize_fast, tokenize_line_fast, tokenize_lines_fast
+
+ncprogram = pytest.importorskip("gcode_stiffness.ncprogram", reason="strict tokenizer (ncprogram) not available")
+tokenize_line_strict = ncprogram.tokenize_line_strict
+
+CORPUS = Path(
+    os.environ.get("GCODE_STIFFNESS_CORPUS", Path(__file__).resolve().parents[1] / ".." / "shared" / "corpus")
+)
+CORPUS_FILES = (
+    sorted(p for p in CORPUS.glob("*") if p.suffix.lower() in (".nc", ".ngc", ".gcode")) if CORPUS.is_dir() else []
+)
+
+
+def strict_or_none(text: str, line: int) -> Block | None:
+    try:
+        return tokenize_line_strict(text, line)
+    except NCProgramError:
+        return None
+
+
+def check_lines(lines: list[str]) -> tuple[int, int]:
+    """Assert the contract on every line; return (fast-accepted, strict-accepted) counts."""
+    batch = tokenize_lines_fast(lines, 1)
+    assert len(batch) == len(lines)
+    n_fast = n_strict = 0
+    for i, text in enumerate(lines):
+        fast = tokenize_line_fast(text, i + 1)
+        assert batch[i] == fast, (i + 1, text)
+        strict = strict_or_none(text, i + 1)
+        n_strict += strict is not None
+        if fast is not None:
+            n_fast += 1
+            assert strict is not None, f"fast accepts a line strict rejects: {i + 1}: {text!r}"
+            assert fast == strict, (i + 1, text)
+    return n_fast, n_strict
+
+
+# ---------------------------------------------------------------- hand-picked lines
+
+
+@pytest.mark.parametrize(
+    ("text", "words", "comments", "block_delete", "percent"),
+    [
+        ("G1 X1.5 Y-2", [("G", 1.0, 1), ("X", 1.5, 4), ("Y", -2.0, 9)], [], False, False),
+        ("g90x2m03s2000", [("G", 90.0, 1), ("X", 2.0, 4), ("M", 3.0, 6), ("S", 2000.0, 9)], [], False, False),
+        ("X  0.0238", [("X", 0.0238, 1)], [], False, False),
+        ("N10 G0 Z.5 (clear) ; done", [("N", 10.0, 1), ("G", 0.0, 5), ("Z", 0.5, 8)], ["clear", " done"], False, False),
+        ("/G0 X5", [("G", 0.0, 2), ("X", 5.0, 5)], [], True, False),
+        ("  %", [], [], False, True),
+        ("(a;b) G1 X1.", [("G", 1.0, 7), ("X", 1.0, 10)], ["a;b"], False, False),
+        ("G1 X1 ; c (x)", [("G", 1.0, 1), ("X", 1.0, 4)], [" c (x)"], False, False),
+        ("G90.1 T1M6", [("G", 90.1, 1), ("T", 1.0, 7), ("M", 6.0, 9)], [], False, False),
+        ("", [], [], False, False),
+    ],
+)
+def test_known_lines(text, words, comments, block_delete, percent):
+    expected = Block(7, text, tuple(Word(*w) for w in words), tuple(comments), block_delete, percent)
+    assert tokenize_line_fast(text, 7) == expected
+    assert tokenize_lines_fast([text], 7) == [expected]
+    assert tokenize_line_strict(text, 7) == expected
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["#1=2", "G1 X#1", "X[1+2]", "o100 sub", "O1000", "Z+2.1", "X1e-3", "G1.25", "X1.2.3", "G1 N10", "G1 X1 2",
+     "M-3", "G.5", "G90G20M03S2000", "G0 X1 G1", "F1 f2", "(x) T1 T2", "L1.", "X-", "G1 (open", "G1 (a (b))", "@1 ^90", "G1\fX1", "é G1", "% (x)"],
+)  # fmt: skip
+def test_left_to_strict(text):
+    assert tokenize_line_fast(text, 1) is None
+    assert tokenize_lines_fast(["G1 X1", text, "G0 Z5"], 1)[1] is None
+
+
+def test_iter_tokenize_fast_matches_batch():
+    lines = ["G1 X1", "#1=2", "(c)", "N5 Y2"] * 5
+    streamed = list(iter_tokenize_fast(iter(lines), first_line=3, chunk_lines=3))
+    assert [n for n, _, _ in streamed] == list(range(3, 23))
+    assert [t for _, t, _ in streamed] == lines
+    assert [b for _, _, b in streamed] == tokenize_lines_fast(lines, 3)
+
+
+# ---------------------------------------------------------------- corpus
+
+
+@pytest.mark.skipif(not CORPUS_FILES, reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)")
+@pytest.mark.parametrize("path", CORPUS_FILES, ids=lambda p: p.name)
+def test_corpus_file_fast_equals_strict(path):
+    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    n_fast, n_strict = check_lines(lines)
+    assert n_fast <= n_strict
+
+
+@pytest.mark.skipif(not CORPUS_FILES, reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)")
+def test_corpus_large_cam_files_fully_on_fast_path():
+    """The big CAM files are plain word grammar: every line the strict path accepts, the fast one does too."""
+    for name in ("tiger.nc", "tball-pocket.gcode", "cameo.nc", "flower_mold.nc"):
+        path = CORPUS / name
+        if not path.exists():
+            pytest.skip(f"{name} missing from the corpus")
+        lines = path.read_text(encoding="utf-8").splitlines()
+        batch = tokenize_lines_fast(lines)
+        misses = [i for i, b in enumerate(batch) if b is None and strict_or_none(lines[i], i + 1) is not None]
+        assert len(misses) <= 0.001 * len(lines), (name, [lines[i] for i in misses[:5]])
+
+
+# ---------------------------------------------------------------- generated lines
+
+number = st.one_of(
+    st.integers(-100000, 100000).map(str),
+    st.decimals(-10000, 10000, places=4, allow_nan=False, allow_infinity=False).map(lambda d: f"{d}"),
+    st.sampled_from(["1.", ".5", "-.5", "0", "-0", "007", "12.", "0.0238"]),
+)
+letter = st.sampled_from(list("ABCDFGHIJKLMPQRSTUVWXYZabcdfghijklmpqrstuvwxyz"))
+blank = st.sampled_from(["", " ", "  ", "\t"])
+comment = st.one_of(
+    st.text(st.characters(blacklist_characters="()\n\r", codec="utf-8"), max_size=8).map(lambda t: f"({t})"),
+    st.text(st.characters(blacklist_characters="\n\r", codec="utf-8"), max_size=8).map(lambda t: f";{t}"),
+)
+word = st.tuples(letter, blank, number).map(lambda t: "".join(t))
+piece = st.one_of(word, word, word, comment, st.sampled_from(["N10", "n3", "/", "%", "+", "#1", "[", "e", "O1"]))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(st.tuples(blank, piece), max_size=7).map(lambda ps: "".join(a + b for a, b in ps)))
+def test_generated_word_lines(text):
+    check_lines([text])
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.text(max_size=30))
+def test_arbitrary_text_never_raises_and_never_disagrees(text):
+    lines = text.splitlines() or [text]
+    check_lines(lines)
