@@ -1,0 +1,546 @@
+"""Reachability constraints at N poses: values, signed margins, masks and the binding constraint.
+
+A pose is reachable when every constraint kind has a margin ≥ 0 (Masory & Wang 1994, section 3). The kinds,
+in the order of :data:`CONSTRAINT_KINDS`:
+
+``strut_length``
+    ``L_min,i ≤ L_i ≤ L_max,i`` (eq. 4). Margin ``min_i min(L_i − L_min,i, L_max,i − L_i) / h_i`` with
+    ``h_i = (L_max,i − L_min,i)/2`` the half stroke: 1 at mid-stroke, 0 at a limit [fraction of half stroke].
+``base_joint_angle``, ``platform_joint_angle``
+    ``θ_b,i = acos(u_i·n_b,i)`` and ``θ_p,i = acos(u_i·R n_p,i)`` (eqs. 5a/5b; with ``n = l_n`` for nominal
+    mounting, eqs. 6a/6b; explicit axes likewise), ``u_i`` the unit strut direction base → platform and the
+    socket axes as resolved by the spec loader. Margin ``min_i (θ_max,i − θ_i)/θ_max,i``: 1 with the strut
+    along the socket axis, 0 at the limit [fraction of the allowed rotation].
+``strut_interference``
+    ``D_ij ≥ D`` (eq. 7), ``D_ij`` the true shortest distance between the two strut centre-line *segments*
+    (base joint to platform joint). Adjacent pairs ``(i, i+1)`` cyclic by default, all 15 pairs on request.
+    Margin ``(min D_ij − D) / ρ̄`` with ``ρ̄`` the mean platform-joint radius
+    (:attr:`MachineSpec.mean_platform_radius`) [fraction of the platform radius].
+``singularity``
+    Condition number ``κ`` (2-norm) of the strut Jacobian with its rotational columns divided by ``ρ̄``
+    (unit-free), against ``max_condition_number``. Margin ``(ln κ_max − ln κ) / ln κ_max``: 1 for an isotropic
+    Jacobian (``κ = 1``), 0 at the limit, → −∞ at a singularity.
+
+All margins are unit-free and about 1 "far inside", so the kind with the smallest margin is reported as
+binding (the tightest constraint).
+
+Notes
+-----
+Segment distance. Masory & Wang compute the common normal of the two strut lines (eqs. 8–9), locate its feet
+on both struts (eqs. 10–11) and distinguish three cases: both feet on the struts (``D = Δ``), one foot
+outside (point-to-line distances, eqs. 12–13) and both outside (the same, or the joint-to-joint distance).
+We compute the same quantity, the exact segment–segment distance, by minimising
+``|b_i + s·l_i − b_j − t·l_j|`` over ``s, t ∈ [0, 1]``: the unconstrained minimiser is the paper's case 1, and
+clamping ``s`` or ``t`` to an end and re-solving for the other gives cases 2 and 3 (Ericson, *Real-Time
+Collision Detection*, 2005, section 5.1.9). Unlike eqs. 12–13, which only consider the platform ends, the
+clamp also covers feet beyond the base joints, and parallel struts (``l_i × l_j = 0``, where eq. 8 is 0/0)
+fall back to ``s = 0``.
+
+Condition number. ``κ² = λ_max / λ_min`` of ``A = ĴᵀĴ``. The 6×6 ``A`` is reduced to tridiagonal form by
+Householder reflections and its extreme eigenvalues are found by bisection on Sturm counts (the number of
+negative pivots of ``T − xI``), entry-wise on length-n arrays: several times faster than batched LAPACK for
+6×6 matrices, and robust to the repeated eigenvalues that symmetric hexapods have on their axis. The
+relative error of ``κ`` is below 1e-9 for ``κ ≲ 1e4`` (the tests compare with ``numpy.linalg.cond``).
+
+Kernels work on chunks of :data:`CHUNK` poses with the batch axis last, in threads.
+
+References
+----------
+O. Masory and J. Wang, "Workspace evaluation of Stewart platforms", Advanced Robotics 9(4), 443–461, 1994.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from itertools import combinations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gcode_stiffness.frames import as_poses
+from gcode_stiffness.machine.kinematics import StrutState
+from gcode_stiffness.machine.spec import MachineSpec
+
+Array = NDArray[np.float64]
+
+CONSTRAINT_KINDS = ("strut_length", "base_joint_angle", "platform_joint_angle", "strut_interference", "singularity")
+"""The constraint kinds, in reporting order."""
+
+CHUNK = 16384
+"""Poses per kernel call."""
+
+ADJACENT_PAIRS = tuple((i, (i + 1) % 6) for i in range(6))
+"""Strut pairs checked for interference by default: (0, 1), (1, 2), …, (5, 0) (Masory & Wang eq. 7)."""
+
+ALL_PAIRS = tuple(combinations(range(6), 2))
+"""All 15 strut pairs."""
+
+INVALID_POSE = "invalid_pose"
+"""The ``binding`` entry of a pose with a non-finite coordinate."""
+
+_BISECTION_STEPS = 24
+_NEWTON_STEPS = 2
+
+
+@dataclass(frozen=True)
+class ConstraintResult:
+    """Constraint values and margins at N poses (result of :func:`evaluate_constraints`).
+
+    Attributes
+    ----------
+    margins : dict of str to ndarray, shape (N,)
+        Signed, unit-free margin per kind (module docstring), positive = inside; NaN for a non-finite pose or
+        a kind that was not evaluated.
+    values : dict of str to ndarray
+        ``lengths`` (N, 6) [mm], ``theta_base`` (N, 6) [rad], ``theta_platform`` (N, 6) [rad],
+        ``strut_distance`` (N, P) [mm] for the strut pairs in :attr:`pairs`, ``condition_number`` (N,) [-].
+    pairs : ndarray of int, shape (P, 2)
+        The strut index pairs of ``values["strut_distance"]``'s columns.
+    reachable : ndarray of bool, shape (N,)
+        Every evaluated margin ≥ 0 (False for a non-finite pose).
+    binding : ndarray of str, shape (N,)
+        The kind with the smallest margin (:data:`INVALID_POSE` for a non-finite pose).
+    kinds : tuple of str
+        The kinds evaluated.
+    """
+
+    margins: dict[str, Array]
+    values: dict[str, Array]
+    pairs: NDArray[np.int64]
+    reachable: NDArray[np.bool_]
+    binding: NDArray[np.str_]
+    kinds: tuple[str, ...] = field(default=CONSTRAINT_KINDS)
+
+    @property
+    def masks(self) -> dict[str, NDArray[np.bool_]]:
+        """Per kind, shape (N,): the constraint is satisfied (margin ≥ 0)."""
+        return {k: self.margins[k] >= 0 for k in self.kinds}
+
+    def to_columns(self) -> dict[str, np.ndarray]:
+        """Per-pose columns for tables: joint angles in degrees, the closest strut distance, margins.
+
+        Returns
+        -------
+        dict of str to ndarray, shape (N,)
+            ``theta_base_max_deg``, ``theta_platform_max_deg`` [deg], ``min_strut_distance_mm`` [mm],
+            ``condition_number`` [-], ``reachable`` (bool), ``binding`` (str) and ``margin_<kind>`` for each
+            kind of :data:`CONSTRAINT_KINDS` (NaN where not evaluated).
+        """
+        n = self.reachable.shape[0]
+
+        def rowmax(key: str, fn) -> Array:
+            v = self.values.get(key)
+            if v is None or v.shape[1] == 0:
+                return np.full(n, np.nan)
+            with np.errstate(invalid="ignore"):
+                return fn(v, axis=1)
+
+        cols: dict[str, np.ndarray] = {
+            "theta_base_max_deg": np.degrees(rowmax("theta_base", np.max)),
+            "theta_platform_max_deg": np.degrees(rowmax("theta_platform", np.max)),
+            "min_strut_distance_mm": rowmax("strut_distance", np.min),
+            "condition_number": self.values.get("condition_number", np.full(n, np.nan)),
+            "reachable": self.reachable,
+            "binding": self.binding,
+        }
+        for kind in CONSTRAINT_KINDS:
+            cols[f"margin_{kind}"] = self.margins.get(kind, np.full(n, np.nan))
+        return cols
+
+
+def evaluate_constraints(
+    machine: MachineSpec,
+    poses: ArrayLike,
+    *,
+    all_pairs: bool = False,
+    state: StrutState | None = None,
+    kinds: tuple[str, ...] | None = None,
+    workers: int | None = None,
+) -> ConstraintResult:
+    """Evaluate the reachability constraints at N tool-tip poses.
+
+    Parameters
+    ----------
+    machine : MachineSpec
+    poses : array_like, shape (N, 6) or (N, 3)
+        Tool-tip poses, machine frame [mm, rad].
+    all_pairs : bool
+        Check all 15 strut pairs for interference instead of the 6 adjacent ones.
+    state : StrutState, optional
+        The inverse kinematics of ``poses``, if already computed: only its ``lengths`` are reused (the
+        kernel recomputes the rest entry-wise, which is faster than gathering it).
+    kinds : tuple of str, optional
+        Evaluate only these kinds (default: all of :data:`CONSTRAINT_KINDS`). Kinds left out have NaN
+        margins and values and do not count for ``reachable``; Masory & Wang's workspace, for instance, has
+        no singularity constraint.
+    workers : int, optional
+        Threads (default: the CPU count, at most 8).
+
+    Returns
+    -------
+    ConstraintResult
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind or a poses array of the wrong shape.
+    """
+    kinds = CONSTRAINT_KINDS if kinds is None else tuple(kinds)
+    for k in kinds:
+        if k not in CONSTRAINT_KINDS:
+            raise ValueError(f"unknown constraint kind {k!r} (known: {', '.join(CONSTRAINT_KINDS)})")
+    p = as_poses(poses)
+    n = p.shape[0]
+    pairs = np.array(ALL_PAIRS if all_pairs else ADJACENT_PAIRS, dtype=np.int64)
+    want = set(kinds)
+    out_values = {
+        "lengths": np.full((n, 6), np.nan),
+        "theta_base": np.full((n, 6), np.nan),
+        "theta_platform": np.full((n, 6), np.nan),
+        "strut_distance": np.full((n, pairs.shape[0]), np.nan),
+        "condition_number": np.full(n, np.nan),
+    }
+    out_margins = {k: np.full(n, np.nan) for k in CONSTRAINT_KINDS}
+    finite = np.all(np.isfinite(p), axis=1)
+    idx = np.flatnonzero(finite)
+    tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
+    consts = _Constants.of(machine, pairs)
+
+    def run(sel: NDArray[np.int64]) -> None:
+        vals, margins = _kernel(consts, p[sel], want)
+        for key, v in vals.items():
+            out_values[key][sel] = v
+        for key, m in margins.items():
+            out_margins[key][sel] = m
+
+    nworkers = min(workers or min(os.cpu_count() or 1, 8), len(tasks))
+    if nworkers <= 1:
+        for sel in tasks:
+            run(sel)
+    else:
+        with ThreadPoolExecutor(nworkers) as pool:
+            list(pool.map(run, tasks))
+
+    if state is not None and np.shape(state.lengths) == (n, 6):
+        # keep the caller's lengths where given (identical up to rounding; saves nothing but consistency)
+        out_values["lengths"] = np.where(finite[:, None], np.asarray(state.lengths, dtype=float), np.nan)
+
+    stack = np.stack([out_margins[k] for k in kinds], axis=0) if kinds else np.zeros((0, n))
+    with np.errstate(invalid="ignore"):
+        reachable = finite & np.all(stack >= 0, axis=0)
+    names = np.array((*kinds, INVALID_POSE), dtype=object)
+    if kinds:
+        safe = np.where(np.isnan(stack), np.inf, stack)
+        which = np.argmin(safe, axis=0)
+    else:
+        which = np.zeros(n, dtype=np.int64)
+    which = np.where(finite, which, len(kinds))
+    binding = names[which].astype(str) if n else np.array([], dtype=str)
+    if not kinds:
+        binding = np.where(finite, "", INVALID_POSE)
+    return ConstraintResult(
+        margins={k: out_margins[k] for k in CONSTRAINT_KINDS},
+        values=out_values,
+        pairs=pairs,
+        reachable=reachable,
+        binding=binding,
+        kinds=kinds,
+    )
+
+
+# ------------------------------------------------------------------------------------------------- kernel
+
+
+@dataclass(frozen=True)
+class _Constants:
+    """Per-machine arrays the kernel broadcasts against (columns are struts, shape (6, 1))."""
+
+    base: list[Array]  # b_i components, (6, 1) each
+    rel: list[Array]  # platform joints relative to the tool tip, platform frame, (6, 1) each
+    n_base: list[Array]  # base socket axes, machine frame
+    n_plat: list[Array]  # platform socket axes, platform frame
+    lmin: Array
+    lmax: Array
+    half_stroke: Array
+    theta_base_max: Array
+    theta_plat_max: Array
+    pair_i: NDArray[np.int64]
+    pair_j: NDArray[np.int64]
+    pair_r: list[Array]  # b_i − b_j per pair, (P, 1) each
+    diameter: float
+    radius: float
+    log_kmax: float
+
+    @classmethod
+    def of(cls, m: MachineSpec, pairs: NDArray[np.int64]) -> _Constants:
+        def cols(a: Array) -> list[Array]:
+            a = np.asarray(a, dtype=float)
+            return [a[:, j, None].copy() for j in range(3)]
+
+        base = np.asarray(m.base_joints, dtype=float)
+        r = base[pairs[:, 0]] - base[pairs[:, 1]]
+        return cls(
+            base=cols(base),
+            rel=cols(np.asarray(m.platform_joints) - np.asarray(m.tool_tip)),
+            n_base=cols(m.base_joint_axes),
+            n_plat=cols(m.platform_joint_axes),
+            lmin=np.asarray(m.length_min, dtype=float)[:, None],
+            lmax=np.asarray(m.length_max, dtype=float)[:, None],
+            half_stroke=0.5 * (np.asarray(m.length_max) - np.asarray(m.length_min))[:, None],
+            theta_base_max=np.asarray(m.base_max_angle, dtype=float)[:, None],
+            theta_plat_max=np.asarray(m.platform_max_angle, dtype=float)[:, None],
+            pair_i=pairs[:, 0].copy(),
+            pair_j=pairs[:, 1].copy(),
+            pair_r=[r[:, j, None].copy() for j in range(3)],
+            diameter=float(m.strut_diameter),
+            radius=float(m.mean_platform_radius),
+            log_kmax=float(np.log(m.max_condition_number)),
+        )
+
+
+def _kernel(c: _Constants, poses: Array, want: set[str]) -> tuple[dict[str, Array], dict[str, Array]]:
+    """Values (batch-first) and margins for one chunk of finite poses."""
+    a_, b_, c_ = poses[:, 3], poses[:, 4], poses[:, 5]
+    ca, sa, cb, sb, cc, sc = np.cos(a_), np.sin(a_), np.cos(b_), np.sin(b_), np.cos(c_), np.sin(c_)
+    # R = Rz(c) Ry(b) Rx(a), entries r[i][j] as (n,) arrays (see frames.rotation_matrix)
+    r = [
+        [cc * cb, cc * sb * sa - sc * ca, cc * sb * ca + sc * sa],
+        [sc * cb, sc * sb * sa + cc * ca, sc * sb * ca - cc * sa],
+        [-sb, cb * sa, cb * ca],
+    ]
+    # platform joints relative to the tip, machine frame (6, n) per component; strut vectors l = tip + R·rel − b
+    rj = [c.rel[0] * r[i][0] + c.rel[1] * r[i][1] + c.rel[2] * r[i][2] for i in range(3)]
+    lv = [rj[i] + (poses[:, i] - c.base[i]) for i in range(3)]
+    lengths = np.sqrt(lv[0] * lv[0] + lv[1] * lv[1] + lv[2] * lv[2])
+    values: dict[str, Array] = {"lengths": lengths.T}
+    margins: dict[str, Array] = {}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = 1.0 / lengths
+        u = [lv[i] * inv for i in range(3)]
+        if "strut_length" in want:
+            slack = np.minimum(lengths - c.lmin, c.lmax - lengths) / c.half_stroke
+            margins["strut_length"] = np.min(slack, axis=0)
+        if "base_joint_angle" in want:
+            cos_b = u[0] * c.n_base[0] + u[1] * c.n_base[1] + u[2] * c.n_base[2]
+            theta_b = np.arccos(np.clip(cos_b, -1.0, 1.0))
+            values["theta_base"] = theta_b.T
+            margins["base_joint_angle"] = np.min((c.theta_base_max - theta_b) / c.theta_base_max, axis=0)
+        if "platform_joint_angle" in want:
+            # u · (R n_p) = (Rᵀ u) · n_p
+            cos_p = sum((u[0] * r[0][j] + u[1] * r[1][j] + u[2] * r[2][j]) * c.n_plat[j] for j in range(3))
+            theta_p = np.arccos(np.clip(cos_p, -1.0, 1.0))
+            values["theta_platform"] = theta_p.T
+            margins["platform_joint_angle"] = np.min((c.theta_plat_max - theta_p) / c.theta_plat_max, axis=0)
+        if "strut_interference" in want:
+            dist = segment_distance_entries(
+                [lv[k][c.pair_i] for k in range(3)], [lv[k][c.pair_j] for k in range(3)], c.pair_r
+            )
+            values["strut_distance"] = dist.T
+            margins["strut_interference"] = (np.min(dist, axis=0) - c.diameter) / c.radius
+        if "singularity" in want:
+            # scaled Jacobian rows w_k = [u_k, (r_k × u_k)/ρ̄]
+            s = 1.0 / c.radius
+            m = [
+                (rj[1] * u[2] - rj[2] * u[1]) * s,
+                (rj[2] * u[0] - rj[0] * u[2]) * s,
+                (rj[0] * u[1] - rj[1] * u[0]) * s,
+            ]
+            cols = np.stack(u + m)  # (6 columns, 6 struts, n)
+            kappa = condition_number_entries(cols)
+            values["condition_number"] = kappa
+            margins["singularity"] = (c.log_kmax - np.log(kappa)) / c.log_kmax
+    return values, margins
+
+
+def segment_distance_entries(d1: list[Array], d2: list[Array], r: list[Array]) -> Array:
+    """Shortest distance between segments ``[p, p + d1]`` and ``[q, q + d2]``, entry-wise.
+
+    Parameters
+    ----------
+    d1, d2 : list of 3 ndarray, broadcastable
+        Segment direction vectors (end minus start), components x, y, z [mm]. Must be non-zero.
+    r : list of 3 ndarray, broadcastable
+        ``p − q``, the start of the first segment relative to the start of the second [mm].
+
+    Returns
+    -------
+    ndarray
+        The distance [mm], broadcast shape.
+
+    Notes
+    -----
+    Minimises ``|r + s·d1 − t·d2|`` over ``s, t ∈ [0, 1]``: the interior minimiser (Masory & Wang's case 1,
+    eqs. 8–11), else clamp one parameter to an end and re-solve the other (cases 2 and 3, eqs. 12–13);
+    Ericson (2005), section 5.1.9. Parallel segments (``|d1 × d2|² ≤ 1e-14·|d1|²|d2|²``) start from ``s = 0``.
+    """
+    a = d1[0] * d1[0] + d1[1] * d1[1] + d1[2] * d1[2]
+    e = d2[0] * d2[0] + d2[1] * d2[1] + d2[2] * d2[2]
+    b = d1[0] * d2[0] + d1[1] * d2[1] + d1[2] * d2[2]
+    cc = d1[0] * r[0] + d1[1] * r[1] + d1[2] * r[2]
+    f = d2[0] * r[0] + d2[1] * r[1] + d2[2] * r[2]
+    denom = a * e - b * b
+    parallel = denom <= 1e-14 * a * e
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(parallel, 0.0, np.clip((b * f - cc * e) / np.where(parallel, 1.0, denom), 0.0, 1.0))
+        t = (b * s + f) / e
+        low = t < 0.0
+        high = t > 1.0
+        s = np.where(low, np.clip(-cc / a, 0.0, 1.0), np.where(high, np.clip((b - cc) / a, 0.0, 1.0), s))
+        t = np.clip(t, 0.0, 1.0)
+    dx = r[0] + s * d1[0] - t * d2[0]
+    dy = r[1] + s * d1[1] - t * d2[1]
+    dz = r[2] + s * d1[2] - t * d2[2]
+    return np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+def segment_distance(p0: ArrayLike, p1: ArrayLike, q0: ArrayLike, q1: ArrayLike) -> Array:
+    """Shortest distance between segments ``p0–p1`` and ``q0–q1``, batched.
+
+    Parameters
+    ----------
+    p0, p1, q0, q1 : array_like, shape (..., 3)
+        Segment end points [mm].
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The distance [mm] (see :func:`segment_distance_entries`).
+    """
+    p0, p1, q0, q1 = (np.asarray(v, dtype=float) for v in (p0, p1, q0, q1))
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    return segment_distance_entries(
+        [d1[..., k] for k in range(3)], [d2[..., k] for k in range(3)], [r[..., k] for k in range(3)]
+    )
+
+
+def condition_number_entries(cols: Array) -> Array:
+    """2-norm condition numbers of square matrices given column-wise with the batch axis last.
+
+    Parameters
+    ----------
+    cols : ndarray, shape (m, m, n)
+        ``cols[a, k, :]`` is entry ``(k, a)`` (row k, column a) of each of the n matrices.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        ``σ_max/σ_min`` [-]; ``inf`` for a singular matrix, NaN for non-finite input.
+
+    Notes
+    -----
+    ``κ² = λ_max/λ_min`` of the Gram matrix ``A = MᵀM``, whose extreme eigenvalues come from
+    :func:`_extreme_eigenvalues` (Householder tridiagonalisation, Sturm bisection).
+    """
+    m = cols.shape[0]
+    gram = [[None] * m for _ in range(m)]
+    for a in range(m):
+        for b in range(a, m):
+            v = np.einsum("kn,kn->n", cols[a], cols[b])
+            gram[a][b] = v
+            gram[b][a] = v
+    lo, hi = _extreme_eigenvalues(gram)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        kappa = np.sqrt(hi / lo)
+    kappa = np.where(lo <= 0, np.inf, kappa)
+    return np.where(np.isfinite(hi) & np.isfinite(lo), kappa, np.nan)
+
+
+def _extreme_eigenvalues(a: list[list[Array]]) -> tuple[Array, Array]:
+    """Smallest and largest eigenvalue of symmetric positive semi-definite matrices, entry-wise.
+
+    ``a[i][j]`` is entry (i, j) as an (n,) array (``a[i][j]`` and ``a[j][i]`` may be the same object).
+    """
+    m = len(a)
+    a = [[np.array(a[i][j], dtype=float) for j in range(m)] for i in range(m)]
+    n = a[0][0].shape[0]
+    # Householder: zero column k below the sub-diagonal, A ← H A H with H = I − β v vᵀ
+    for k in range(m - 2):
+        x = [a[i][k] for i in range(k + 1, m)]
+        norm = np.sqrt(sum(xi * xi for xi in x))
+        alpha = np.where(x[0] >= 0, -norm, norm)
+        v = [x[0] - alpha, *x[1:]]
+        vtv = sum(vi * vi for vi in v)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            beta = np.where(vtv > 1e-300, 2.0 / vtv, 0.0)
+        idx = range(k + 1, m)
+        p = [beta * sum(a[i][j] * v[jj] for jj, j in enumerate(idx)) for i in idx]
+        kk = 0.5 * beta * sum(v[i] * p[i] for i in range(len(v)))
+        w = [p[i] - kk * v[i] for i in range(len(v))]
+        for ii, i in enumerate(idx):
+            for jj in range(ii, len(v)):
+                j = k + 1 + jj
+                val = a[i][j] - v[ii] * w[jj] - w[ii] * v[jj]
+                a[i][j] = val
+                a[j][i] = val
+        a[k + 1][k] = alpha
+        a[k][k + 1] = alpha
+        for i in range(k + 2, m):
+            a[i][k] = np.zeros(n)
+            a[k][i] = a[i][k]
+    d = [a[i][i] for i in range(m)]
+    # e² floored at 1e-300 so that a zero pivot gives ±inf (then −0) in the Sturm recurrence, never 0/0
+    e2 = [np.maximum(a[i + 1][i] * a[i + 1][i], 1e-300) for i in range(m - 1)]
+    e_abs = [np.abs(a[i + 1][i]) for i in range(m - 1)]
+    radius = [(e_abs[i - 1] if i > 0 else 0.0) + (e_abs[i] if i < m - 1 else 0.0) for i in range(m)]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        # Brackets. λ_max: at least the largest diagonal entry (a Rayleigh quotient) and ‖T‖_F/√m, at most
+        # the Gershgorin bound and ‖T‖_F. λ_min: at most the smallest diagonal entry; with
+        # τ = tr(T⁻¹) = Σ 1/λ_i, 1/τ ≤ λ_min ≤ m/τ.
+        frob = np.sqrt(sum(x * x for x in d) + 2.0 * sum(e2))
+        max_lo = np.maximum(np.maximum.reduce(d), frob / np.sqrt(m))
+        max_hi = np.minimum(np.maximum.reduce([d[i] + radius[i] for i in range(m)]), frob)
+        _, _, _, dlogp = _sturm(d, e2, np.zeros_like(d[0]), with_newton=True)
+        tau = -dlogp  # tr(T⁻¹); ≤ 0 or non-finite when T is singular
+        ok_tau = np.isfinite(tau) & (tau > 0)
+        min_lo = np.where(ok_tau, 1.0 / tau, 0.0)
+        min_hi = np.minimum(np.minimum.reduce(d), np.where(ok_tau, m / tau, np.inf))
+        min_hi = np.maximum(min_hi, min_lo)
+        max_hi = np.maximum(max_hi, max_lo)
+        # both searches in one stacked array: first half λ_min, second half λ_max
+        lo = np.concatenate([min_lo, max_lo])
+        hi = np.concatenate([min_hi, max_hi])
+        need = np.concatenate([np.full(n, 1.0), np.full(n, float(m))])
+        dd = [np.concatenate([x, x]) for x in d]
+        ee = [np.concatenate([x, x]) for x in e2]
+        for _ in range(_BISECTION_STEPS):
+            mid = 0.5 * (lo + hi)
+            count = _sturm(dd, ee, mid)[0]
+            above = count >= need  # mid exceeds the eigenvalue sought
+            hi = np.where(above, mid, hi)
+            lo = np.where(above, lo, mid)
+        # Newton polish inside the bracket: quadratic for a simple eigenvalue; a double one (symmetric poses)
+        # still halves the error per step, and the bracket keeps every step safe
+        x = 0.5 * (lo + hi)
+        for _ in range(_NEWTON_STEPS):
+            _, _, _, dlogp = _sturm(dd, ee, x, with_newton=True)
+            step = x - 1.0 / dlogp  # x − p/p′ with p′/p = dlogp
+            x = np.where((step >= lo) & (step <= hi), step, x)
+    lam_min = np.where(min_hi <= 0, 0.0, x[:n])
+    return lam_min, x[n:]
+
+
+def _sturm(d: list[Array], e2: list[Array], x: Array, with_newton: bool = False):
+    """Sturm count of a symmetric tridiagonal ``T`` at ``x`` (number of eigenvalues below ``x``).
+
+    With ``with_newton`` also ``p′(x)/p(x)`` of ``p(x) = det(T − xI) = Π q_i`` from the pivot recurrence
+    ``q_i = d_i − x − e²_{i−1}/q_{i−1}`` and its derivative.
+    """
+    m = len(d)
+    q = d[0] - x
+    count = (q < 0).astype(float)
+    if not with_newton:
+        for i in range(1, m):
+            q = d[i] - x - e2[i - 1] / q
+            count += q < 0
+        return count, None, None, None
+    dq = np.full_like(q, -1.0)
+    dlogp = dq / q
+    for i in range(1, m):
+        ratio = e2[i - 1] / q
+        dq = -1.0 + ratio * dq / q
+        q = d[i] - x - ratio
+        count += q < 0
+        dlogp = dlogp + dq / q
+    return count, q, dq, dlogp
