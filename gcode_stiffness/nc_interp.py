@@ -15,6 +15,7 @@ so the per-block cost is a few float operations and one ``extend``.
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 from array import array
@@ -40,6 +41,7 @@ RADIUS_TOL = {1.0: 0.00127, 25.4: 0.00005 * 25.4}
 #: LinuxCNC G83_RAPID_DELTA / G73 retract: 0.010 in.
 PECK_RAPID_DELTA = 0.254
 ROW = 28  # numbers per row in the flat buffer
+BATCH_LINES = 8192  # lines read (and fast-tokenized) at a time
 MAX_CALL_DEPTH = 200
 
 # Modal groups (LinuxCNC rs274ngc), keyed by 10×G number.
@@ -92,6 +94,7 @@ M_TEXT = {
     60: "pallet change pause (M60)",
 }
 AXES = "XYZABC"
+_HOT_LETTERS = frozenset("XYZGFN")
 CYCLES = frozenset((730, 810, 820, 830, 840, 850, 860, 870, 880, 890))
 # Plane → (first, second, normal) axis indices; (first, second, normal) is right-handed.
 PLANE_AXES = {2: (0, 1, 2), 1: (2, 0, 1), 0: (1, 2, 0)}
@@ -202,6 +205,17 @@ class Interpreter:
         self.comments: list = []
         self.messages: list = []
         self.lines: list[str] = []
+        self.fast_batch = None
+        if fast_tokenizer is not None:
+            try:
+                from gcode_stiffness.nc_fasttokens import tokenize_lines_fast
+
+                self.fast_batch = tokenize_lines_fast
+            except ImportError:  # pragma: no cover - the per-line tokenizer is enough
+                self.fast_batch = None
+        self._blk: list = []
+        self._blk_base = 0
+        self._hot_ofs = None
         self._src = iter(())
         self._eof = False
         self._line = 0
@@ -217,11 +231,14 @@ class Interpreter:
         while i >= len(lines):
             if self._eof:
                 return None
-            try:
-                lines.append(next(self._src))
-            except StopIteration:
+            base = len(lines)
+            batch = list(itertools.islice(self._src, BATCH_LINES))
+            if len(batch) < BATCH_LINES:
                 self._eof = True
-                return None
+            lines.extend(batch)
+            if self.fast_batch is not None and batch:
+                self._blk = self.fast_batch(batch, base + 1)
+                self._blk_base = base
         return lines[i]
 
     def message(self, text: str) -> None:
@@ -238,12 +255,46 @@ class Interpreter:
         limit = chunk_moves * ROW
         i = 0
         yielded = False
+        hot = self._hot
+        maxb = self.max_blocks
+        executed = 0
+        lines = self.lines
+        nlines = 0
+        blk = self._blk
+        base = self._blk_base
+        nblk = 0
         try:
             while True:
-                text = self._get(i)
-                if text is None:
-                    break
-                i = self._exec_line(i, text)
+                if i >= nlines:
+                    if self._get(i) is None:
+                        break
+                    nlines = len(lines)
+                    blk = self._blk
+                    base = self._blk_base
+                    nblk = len(blk)
+                executed += 1
+                j = i - base
+                b = blk[j] if 0 <= j < nblk else None
+                # Hot path: a plain block of the batch tokenizer, no comments, no %, no /.
+                if (
+                    b is not None
+                    and self.seen_content
+                    and executed <= maxb
+                    and b.words
+                    and not b.comments
+                    and not b.block_delete
+                    and not b.percent
+                    and hot(b.words, i + 1)
+                ):
+                    i += 1
+                else:
+                    self.executed = executed
+                    i = self._exec_line(i, lines[i])
+                    executed = self.executed
+                    nlines = len(lines)
+                    blk = self._blk
+                    base = self._blk_base
+                    nblk = len(blk)
                 if len(self.buf) >= limit:
                     yield self._flush()
                     yielded = True
@@ -475,11 +526,13 @@ class Interpreter:
     def _exec_line(self, i: int, text: str) -> int:
         self._line = i + 1
         self._text = text
-        self.executed += 1
         if self.executed > self.max_blocks:
             raise self.err(1, f"More than {self.max_blocks} blocks executed (endless loop?); raise max_blocks")
         blk = None
-        if self.fast is not None:
+        j = i - self._blk_base
+        if 0 <= j < len(self._blk):
+            blk = self._blk[j]
+        elif self.fast is not None:
             blk = self.fast(text, i + 1)
         if blk is None:
             sc = self._scan(i, text)
@@ -511,8 +564,112 @@ class Interpreter:
         if blk.block_delete and self.block_delete:
             return i + 1
         if blk.words:
+            if self._hot(blk.words, i + 1):
+                return i + 1
+            self._hot_ofs = None
             return self._exec_words(i, blk.words)
         return i + 1
+
+    def _hot(self, words, line: int) -> bool:
+        """The common case, done with few operations: a G0/G1 (explicit or modal) with X/Y/Z/F/N words only.
+
+        Returns False (nothing done) for anything else; the general path then handles the block, and also
+        reports every error, so the two paths cannot disagree on what is valid.
+        """
+        d = {w.letter: w.value for w in words}
+        if len(d) != len(words) or not d.keys() <= _HOT_LETTERS:
+            return False
+        g = d.get("G")
+        x = d.get("X")
+        y = d.get("Y")
+        z = d.get("Z")
+        f = d.get("F")
+        if g is None:
+            code = self.motion
+            if code != 10 and code != 0:
+                return False
+        elif g == 1.0:
+            code = 10
+        elif g == 0.0:
+            code = 0
+        else:
+            return False
+        if x is None and y is None and z is None:
+            return False
+        if self.inverse_time:
+            return False
+        u = self.units
+        if f is not None:
+            if f < 0.0:
+                return False
+            feed = f * u
+        else:
+            feed = self.feed
+        if code == 10 and feed == 0.0:
+            return False
+        hot = self._hot_ofs
+        if hot is None:
+            o = self._ofs()
+            t = self.tvec
+            hot = self._hot_ofs = (o[0], o[1], o[2], t[0], t[1], t[2], self.g540)
+        ox, oy, oz, tx, ty, tz, g5 = hot
+        p = self.p
+        p0, p1, p2 = p[0], p[1], p[2]
+        if self.incremental:
+            ex = p0 + x * u if x is not None else p0
+            ey = p1 + y * u if y is not None else p1
+            ez = p2 + z * u if z is not None else p2
+        else:
+            ex = x * u if x is not None else p0
+            ey = y * u if y is not None else p1
+            ez = z * u if z is not None else p2
+        dx, dy, dz = ex - p0, ey - p1, ez - p2
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        m = self.m
+        mx, my, mz = ex + ox + tx, ey + oy + ty, ez + oz + tz
+        self.feed = feed
+        if code == 0:
+            motion, cutting, rowfeed, duration = RAPID, 0.0, NAN, dist / self.rapid * 60.0
+        else:
+            motion, cutting, rowfeed, duration = FEED, 1.0, feed, dist / feed * 60.0
+        if code != self.motion:
+            self.motion = code
+        ra, rb, rc = m[3] - g5[3], m[4] - g5[4], m[5] - g5[5]
+        self.buf.extend(
+            (
+                line,
+                motion,
+                cutting,
+                m[0] - g5[0],
+                m[1] - g5[1],
+                m[2] - g5[2],
+                ra,
+                rb,
+                rc,
+                mx - g5[0],
+                my - g5[1],
+                mz - g5[2],
+                ra,
+                rb,
+                rc,
+                0.0,
+                NAN,
+                NAN,
+                NAN,
+                self.plane,
+                0.0,
+                0.0,
+                NAN,
+                rowfeed,
+                duration,
+                self.tool,
+                self.tlen,
+                self.spindle,
+            )
+        )
+        self.m = [mx, my, mz, m[3], m[4], m[5]]
+        self.p = [ex, ey, ez, p[3], p[4], p[5]]
+        return True
 
     def _exec_dynamic(self, i: int, sc) -> int:
         if sc.comments:
@@ -544,6 +701,7 @@ class Interpreter:
                     self.set_numbered(key, value, col)
                 except ExprError as exc:
                     raise self.err(exc.column, exc.reason) from None
+        self._hot_ofs = None
         if words:
             return self._exec_words(i, tuple(words))
         return i + 1

@@ -116,9 +116,19 @@ def block_from_scan(scanned, text: str, line: int, path) -> Block:
         clean = " ".join(f"{w[0]}{w[3]}" for w in words)
         try:
             pwords = _pygcode_words(clean)
-        except Exception as exc:  # pygcode raises many unrelated types (AssertionError, its own, ...)
-            col = words[0][2]
-            raise NCProgramError(path, line, col, text, f"{type(exc).__name__}: {exc}") from None
+        except Exception:  # pygcode raises unrelated types (AssertionError, its own, ...)
+            # Our scanner has already checked the lexical form, so pygcode's remaining complaints are
+            # semantic ("G0 G1", "X1 X2"): the interpreter reports those with LinuxCNC's messages and columns.
+            pwords = None
+        if pwords is None:
+            return Block(
+                line=line,
+                text=text,
+                words=tuple(Word(w[0], w[1], w[2]) for w in words),
+                comments=tuple(scanned.comments),
+                block_delete=scanned.block_delete,
+                percent=scanned.percent,
+            )
         if len(pwords) != len(words) or any(pw.letter != w[0] for pw, w in zip(pwords, words, strict=True)):
             raise NCProgramError(path, line, 1, text, "pygcode reads this line differently from our scanner")
         out = []
