@@ -1,19 +1,191 @@
-"""``gcode-stiffness toolpath``: Interpolate an NC program into tool-tip poses.
+"""``gcode-stiffness toolpath``: interpolate an NC program into tool-tip poses.
 
-Not built yet (issue 4): the subcommand exists so ``--help`` is complete, and says so plainly when run.
+Reads the program with :func:`gcode_stiffness.ncprogram.iter_move_chunks` (streamed, so a multi-million-line
+program never sits in memory whole), interpolates each chunk with
+:func:`gcode_stiffness.toolpath.iter_interpolate`, and writes the steps as they come, with the columns
+``step,line,motion,x,y,z,a,b,c,feed,t,tx,ty,tz`` (mm, degrees, mm/min, s; the tangent is a unit vector,
+empty / null where undefined).
+
+Frames: the poses are written in the **machine frame**: the interpreter's placement-frame rows (the G54
+frame, with every other offset already applied) plus the G54 value in force at the start, added per axis as
+LinuxCNC adds work offsets (for the rotary axes too); G53/G28/G30 rows are machine-frame already.
+
+Offsets and rates: ``--machine`` gives the rapid rate and the machine file's ``[work_offsets]``;
+``--offsets`` (TOML ``[work_offsets]`` or a LinuxCNC ``.var`` file) overrides them system by system;
+``--rapid`` overrides the machine's rapid rate. Without any of them the poses are the program's own
+coordinates and rapids take the reader's default rate (10,000 mm/min).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import math
+import sys
+from collections.abc import Iterator
+from pathlib import Path
 
-from gcode_stiffness.cli.common import not_yet
+import numpy as np
+
+from gcode_stiffness.cli.common import add_output_option, write_atomic
+from gcode_stiffness.errors import NotYetImplementedError, UsageError
+from gcode_stiffness.toolpath import COLUMNS, Toolpath, iter_interpolate
+from gcode_stiffness.units import DEG_PER_RAD, RAD_PER_DEG
+
+#: Digits written for floats (0.1 µm on a 10 m travel).
+FLOAT_DIGITS = 10
+#: Moves per chunk read from the program.
+CHUNK_MOVES = 20_000
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "toolpath",
         help="Interpolate an NC program into tool-tip poses",
-        description="Interpolate an NC program into tool-tip poses.",
+        description=(
+            "Interpolate an NC program into tool-tip poses at a step length and an arc chord tolerance. "
+            "Columns: step,line,motion,x,y,z,a,b,c,feed,t,tx,ty,tz (mm, deg, mm/min, s, unit tangent)."
+        ),
     )
-    parser.set_defaults(run=not_yet("toolpath", 4))
+    parser.add_argument("program", metavar="PROGRAM", help="NC program file (G-code)")
+    parser.add_argument("--step", type=str, default="1.0", metavar="MM", help="largest step along a move [mm] (1)")
+    parser.add_argument(
+        "--chord-tol", type=str, default="0.01", metavar="MM", help="largest arc chord error [mm] (0.01)"
+    )
+    parser.add_argument("--tools", metavar="FILE", help="tool table (LinuxCNC .tbl or CSV) for G43 H")
+    parser.add_argument("--offsets", metavar="FILE", help="work offsets (TOML [work_offsets] or LinuxCNC .var)")
+    parser.add_argument("--machine", metavar="FILE", help="machine file: rapid rate and [work_offsets]")
+    parser.add_argument("--rapid", type=str, metavar="MM_PER_MIN", help="rapid traverse rate [mm/min]")
+    parser.add_argument("--format", choices=("csv", "json"), default="csv", help="output format (default csv)")
+    add_output_option(parser)
+    parser.set_defaults(run=run)
+
+
+def _positive(option: str, text: str, what: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(option, f"expected {what}, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise UsageError(option, f"must be a positive number, got {text!r}")
+    return value
+
+
+def _reader_options(args: argparse.Namespace) -> dict:
+    """Work offsets, tools and rapid rate for the reader, from --machine, --offsets, --tools, --rapid."""
+    from gcode_stiffness import ncprogram
+
+    offsets: dict[str, tuple[float, ...]] = {}
+    rapid = None
+    if args.machine is not None:
+        try:
+            from gcode_stiffness.machine.spec import load_machine
+        except ImportError:
+            raise NotYetImplementedError("--machine: machine files cannot be read yet (issue 2)") from None
+        spec = load_machine(args.machine)
+        rapid = spec.rapid_mm_per_min
+        # The machine file stores [mm, rad]; the reader takes [mm, deg] like the offsets files.
+        for name, values in spec.work_offsets.items():
+            v = list(values)
+            offsets[name] = tuple(v[:3] + [a * DEG_PER_RAD for a in v[3:]])
+    if args.offsets is not None:
+        offsets.update(ncprogram.load_offsets_file(args.offsets))
+    if args.rapid is not None:
+        rapid = _positive("--rapid", args.rapid, "a rate in mm/min")
+    options: dict = {"work_offsets": offsets or None, "tools": None}
+    if rapid is not None:
+        options["rapid_mm_per_min"] = rapid
+    if args.tools is not None:
+        options["tools"] = ncprogram.load_tool_table(args.tools)
+    return options
+
+
+def _in_machine_frame(paths: Iterator[Toolpath], g54: np.ndarray) -> Iterator[Toolpath]:
+    """Add the G54 offset [mm, rad] to the placement-frame rows (per axis, LinuxCNC's work offsets)."""
+    for path in paths:
+        if np.any(g54 != 0):
+            poses = path.poses.copy()
+            poses[~path.in_machine_frame] += g54
+            path = dataclasses.replace(path, poses=poses)
+        yield path
+
+
+def _paths(args: argparse.Namespace, step: float, chord_tol: float) -> Iterator[Toolpath]:
+    try:
+        from gcode_stiffness import ncprogram
+
+        ncprogram.iter_move_chunks  # noqa: B018 - fail here, not mid-output, when the reader is missing
+    except (ImportError, AttributeError):
+        raise NotYetImplementedError("gcode-stiffness toolpath: the NC reader is not available yet (issue 4)") from None
+    program = Path(args.program)
+    if not program.is_file():
+        raise UsageError("PROGRAM", f"no such file: {args.program!r}")
+    options = _reader_options(args)
+    chunks = ncprogram.iter_move_chunks(program, chunk_moves=CHUNK_MOVES, **options)
+    g54 = np.zeros(6)
+    given = (options["work_offsets"] or {}).get("G54")
+    if given is not None:
+        g54[: len(given)] = given
+        g54[3:] *= RAD_PER_DEG
+    return _in_machine_frame(iter_interpolate(chunks, step_mm=step, chord_tol_mm=chord_tol), g54)
+
+
+def _csv_chunk(path: Toolpath, offset: int) -> str:
+    frame = path.to_frame()
+    frame["step"] += offset
+    return frame.to_csv(index=False, header=False, float_format=f"%.{FLOAT_DIGITS}g", lineterminator="\n")
+
+
+def _json_chunk(path: Toolpath, offset: int) -> list[str]:
+    frame = path.to_frame()
+    frame["step"] += offset
+    records = json.loads(frame.to_json(orient="records", double_precision=FLOAT_DIGITS))
+    return [json.dumps(r) for r in records]
+
+
+def _write(out, paths: Iterator[Toolpath], fmt: str) -> int:
+    """Write the steps chunk by chunk; returns the number of steps."""
+    offset = 0
+    if fmt == "csv":
+        out.write(",".join(COLUMNS) + "\n")
+        for path in paths:
+            if len(path):
+                out.write(_csv_chunk(path, offset))
+                offset += len(path)
+        return offset
+    out.write("[")
+    first = True
+    for path in paths:
+        if not len(path):
+            continue
+        for record in _json_chunk(path, offset):
+            out.write(("\n  " if first else ",\n  ") + record)
+            first = False
+        offset += len(path)
+    out.write("\n]\n" if not first else "]\n")
+    return offset
+
+
+def run(args: argparse.Namespace) -> int:
+    step = _positive("--step", args.step, "a length in mm")
+    chord_tol = _positive("--chord-tol", args.chord_tol, "a length in mm")
+    if args.rapid is not None:
+        _positive("--rapid", args.rapid, "a rate in mm/min")
+    # Open everything (and fail on bad input) before the first byte is written.
+    paths = _paths(args, step, chord_tol)
+    first = next(paths, None)
+    chained = _chain(first, paths)
+    if args.output is None or args.output == "-":
+        _write(sys.stdout, chained, args.format)
+        sys.stdout.flush()
+    else:
+        inputs = [args.program] + [f for f in (args.tools, args.offsets, args.machine) if f is not None]
+        write_atomic(args.output, lambda handle: _write(handle, chained, args.format), force=args.force, inputs=inputs)
+    return 0
+
+
+def _chain(first: Toolpath | None, rest: Iterator[Toolpath]) -> Iterator[Toolpath]:
+    if first is not None:
+        yield first
+        yield from rest
