@@ -266,6 +266,10 @@ def test_principal_directions(ingersoll):
     probe = ts.along(rng.normal(size=(30, 3)))
     assert np.all(probe >= k_min * (1 - 1e-12)) and np.all(probe <= k_max * (1 + 1e-12))
     assert np.allclose(np.linalg.inv(ts.matrix()), ts.compliance)
+    assert np.allclose(ts.weakest(), k_min, rtol=1e-9)
+    # a degenerate case: at the centre of the Ingersoll workspace k_x = k_y is the weakest pair
+    centre = tip_stiffness(ingersoll, [[0, 0, 1268.225]], "truss")
+    assert centre.weakest()[0] == pytest.approx(centre.principal()[0][0], rel=1e-9)
 
 
 def test_strut_law_is_linear_in_length(ingersoll):

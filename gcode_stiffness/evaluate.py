@@ -1,0 +1,582 @@
+"""Tool-path evaluation: stiffness along the load and reachability at every step of an NC program.
+
+This is Clinton et al.'s section 6 (tool-path planning) run on real programs: the interpolated tool path is
+placed on the machine, and at each step the stiffness at the tool tip is computed for a load of a chosen
+direction, together with Masory & Wang's reachability constraints.
+
+Placement
+---------
+The tool path's poses are in the *placement frame*, the frame of the program's G54 (see
+:mod:`gcode_stiffness.moves`). :class:`Placement` says where that frame sits in the machine frame: a
+translation ``(x, y, z)`` [mm] and a rotation ``c`` about the machine's spindle (Z) axis [rad]. By default
+it is the G54 value the program was read with (its x, y, z; G54's rotary components are angle offsets that
+the reader already applied); ``--offset`` overrides it. Machine-frame steps (G53, G28/G30) are not moved.
+
+Load directions (:class:`LoadSpec`)
+-----------------------------------
+``tangential`` (default, as the paper)
+    Along the feed direction at the step: the tool path's unit tangent (the incoming move's direction at
+    a corner: a corner step belongs to the move that ends there, so the stiffness there is the one the
+    cut arriving at the corner sees; the paper notes the discontinuities the direction change causes).
+    Steps whose position does not change (dwells, rotary-only moves) take the last defined tangent before
+    them (the next one at the start of the program). Since ``k`` along ``d`` equals ``k`` along ``−d``,
+    the sign is immaterial.
+``x``, ``y``, ``z``, or a vector ``DX,DY,DZ``
+    A fixed direction in the machine frame.
+``radial``
+    In the plane perpendicular to the spindle axis, from the tool toward a point (default: the machine
+    axis ``x = y = 0``), as the paper's Fig. 8 ("a planar force vector in the direction from the current
+    position of the spindle to the center of the workspace"). Undefined (NaN) exactly at the point.
+``cutting``
+    A simple milling-force model: ``F = F_t·(−T) + F_r·R + F_a·A`` with ``T`` the feed direction, ``A`` the
+    tool axis (from the tip toward the spindle) and ``R = A × T`` the radial direction to the left of the
+    feed; the ratios ``(F_t, F_r, F_a)`` default to ``(1, 0.3, 0.2)``, typical of end milling (the radial
+    and axial components a fraction of the tangential one). The stiffness is along the resulting direction.
+
+Rapid moves (and cycle rapids, dwells) are evaluated for reachability but are not *cutting* steps: the
+cutting statistics use only steps of feed-rate moves.
+
+Stiffness is computed at the actual tool tip: the controlled point moved by the tool length in force along
+the tool (``Toolpath.tool_length``), so a long tool is softer, as the paper's tool element models.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from gcode_stiffness.frames import rotation_matrix
+from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS, evaluate_constraints
+from gcode_stiffness.machine.spec import MachineSpec
+from gcode_stiffness.machine.stiffness import Model, tip_stiffness
+from gcode_stiffness.moves import MOTION_NAMES
+from gcode_stiffness.toolpath import Toolpath
+from gcode_stiffness.units import DEG_PER_RAD, UM_PER_MM
+
+Array = NDArray[np.float64]
+LoadMode = Literal["tangential", "x", "y", "z", "vector", "radial", "cutting"]
+LOAD_MODES = ("tangential", "x", "y", "z", "vector", "radial", "cutting")
+
+#: Steps per evaluation chunk: bounds the working memory of the kernels for very long programs.
+EVAL_CHUNK = 262_144
+
+
+# ------------------------------------------------------------------------------------------- inputs
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the program's placement frame (its G54 zero) sits in the machine frame.
+
+    Attributes
+    ----------
+    x, y, z : float
+        Position of the work zero, machine frame [mm].
+    c : float
+        Rotation of the part about the machine's spindle (Z) axis [rad].
+    """
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    c: float = 0.0
+
+    def transform(self) -> Array:
+        """``work2machine`` as a 4×4 matrix."""
+        t = np.eye(4)
+        t[:3, :3] = rotation_matrix(0.0, 0.0, self.c)
+        t[:3, 3] = (self.x, self.y, self.z)
+        return t
+
+    @staticmethod
+    def from_offset(values: tuple[float, ...]) -> Placement:
+        """From a G54-style tuple ``(x, y, z[, a, b, c])`` [mm, rad]: the translation only (module docstring)."""
+        return Placement(float(values[0]), float(values[1]), float(values[2]), 0.0)
+
+
+@dataclass(frozen=True)
+class LoadSpec:
+    """How the load direction is chosen at each step (module docstring).
+
+    Attributes
+    ----------
+    mode : str
+        One of :data:`LOAD_MODES`.
+    vector : tuple of 3 floats
+        The direction for ``vector`` (machine frame).
+    point : tuple of 2 floats
+        The ``(x, y)`` the ``radial`` load points to [mm].
+    ratios : tuple of 3 floats
+        ``(F_t, F_r, F_a)`` of the ``cutting`` model.
+    """
+
+    mode: LoadMode = "tangential"
+    vector: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    point: tuple[float, float] = (0.0, 0.0)
+    ratios: tuple[float, float, float] = (1.0, 0.3, 0.2)
+
+    def __post_init__(self) -> None:
+        if self.mode not in LOAD_MODES:
+            raise ValueError(f"load mode must be one of {LOAD_MODES}, got {self.mode!r}")
+
+    def describe(self) -> str:
+        if self.mode == "vector":
+            return "vector ({:g}, {:g}, {:g})".format(*self.vector)
+        if self.mode == "radial":
+            return "radial toward ({:g}, {:g})".format(*self.point)
+        if self.mode == "cutting":
+            return "cutting force model F_t:F_r:F_a = {:g}:{:g}:{:g}".format(*self.ratios)
+        return self.mode
+
+
+# ------------------------------------------------------------------------------------------- results
+
+
+@dataclass(frozen=True)
+class Violation:
+    """One run of consecutive steps that break one constraint.
+
+    Attributes
+    ----------
+    kind : str
+        Constraint kind (:data:`~gcode_stiffness.machine.constraints.CONSTRAINT_KINDS`) or ``"stiffness"``
+        (a singular pose where no stiffness exists).
+    first_line, last_line : int
+        NC lines of the first and last step of the run.
+    first_step, last_step : int
+        Step indices (inclusive).
+    steps : int
+        Number of steps in the run.
+    worst_value : float
+        The worst value over the run, in ``unit``.
+    limit : float
+        The limit it breaks, in ``unit``.
+    unit : str
+    detail : str
+        Which strut, joint or pair, in words.
+    """
+
+    kind: str
+    first_line: int
+    last_line: int
+    first_step: int
+    last_step: int
+    steps: int
+    worst_value: float
+    limit: float
+    unit: str
+    detail: str = ""
+
+    def describe(self) -> str:
+        lines = (
+            f"line {self.first_line}"
+            if self.first_line == self.last_line
+            else (f"lines {self.first_line}-{self.last_line}")
+        )
+        what = f" ({self.detail})" if self.detail else ""
+        return (
+            f"{lines}: {self.kind}{what}: worst {self.worst_value:.6g} {self.unit}, "
+            f"limit {self.limit:.6g} {self.unit}, {self.steps} step{'s' if self.steps != 1 else ''}"
+        )
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Per-program figures (the paper's Figs. 11–14 quote mean and range of the cutting stiffness).
+
+    Attributes
+    ----------
+    steps, cutting_steps, unreachable_steps : int
+    k_min, k_mean, k_max, k_range, k_std : float
+        Statistics of the stiffness along the load over the reachable cutting steps [N/mm] (NaN if none).
+    weakest_k_min : float
+        Lowest weakest-direction stiffness over the cutting steps [N/mm].
+    max_deflection_um : float
+        Largest deflection along the load over the cutting steps for the given force [µm] (NaN without force).
+    machining_time_s : float
+    weakest_lines : list of (int, float)
+        The NC lines with the lowest cutting stiffness, ``(line, k)``, lowest first.
+    violations : list of Violation
+    """
+
+    steps: int
+    cutting_steps: int
+    unreachable_steps: int
+    k_min: float
+    k_mean: float
+    k_max: float
+    k_range: float
+    k_std: float
+    weakest_k_min: float
+    max_deflection_um: float
+    machining_time_s: float
+    weakest_lines: list[tuple[int, float]] = field(default_factory=list)
+    violations: list[Violation] = field(default_factory=list)
+
+    @property
+    def reachable(self) -> bool:
+        return self.unreachable_steps == 0
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Per-step results of :func:`evaluate`, batch-first arrays over N steps.
+
+    Attributes
+    ----------
+    toolpath : Toolpath
+    placement : Placement
+    poses : ndarray, shape (N, 6)
+        Controlled-point poses in the machine frame [mm, rad].
+    load_dirs : ndarray, shape (N, 3)
+        Unit load directions, machine frame (NaN where undefined).
+    k_load : ndarray, shape (N,)
+        Stiffness along the load at the tool tip [N/mm].
+    k_min : ndarray, shape (N,)
+        Weakest-direction stiffness [N/mm].
+    deflection_um : ndarray, shape (N,)
+        Deflection along the load for ``force_N`` [µm] (NaN without a force).
+    lengths : ndarray, shape (N, 6)
+        Strut lengths [mm].
+    constraints : dict of str to ndarray, shape (N,)
+        The constraint columns (:meth:`ConstraintResult.to_columns`).
+    reachable : ndarray of bool, shape (N,)
+    binding : ndarray of str, shape (N,)
+    stiffness_valid : ndarray of bool, shape (N,)
+    summary : Summary
+    machine_name, model, load, force_N
+        What was evaluated.
+    """
+
+    toolpath: Toolpath
+    placement: Placement
+    poses: Array
+    load_dirs: Array
+    k_load: Array
+    k_min: Array
+    deflection_um: Array
+    lengths: Array
+    constraints: dict[str, np.ndarray]
+    reachable: NDArray[np.bool_]
+    binding: NDArray[np.str_]
+    stiffness_valid: NDArray[np.bool_]
+    summary: Summary
+    machine_name: str
+    model: str
+    load: LoadSpec
+    force_N: float | None
+
+    def to_frame(self) -> pd.DataFrame:
+        """The per-step table (CLI ``--csv``): angles in degrees, stiffness in N/mm, deflection in µm."""
+        tp = self.toolpath
+        names = np.asarray(MOTION_NAMES, dtype=object)
+        cols: dict[str, np.ndarray] = {
+            "step": np.arange(len(tp), dtype=np.int64),
+            "line": tp.line,
+            "motion": names[tp.motion],
+            "cutting": tp.cutting,
+            "x": self.poses[:, 0],
+            "y": self.poses[:, 1],
+            "z": self.poses[:, 2],
+            "a": self.poses[:, 3] * DEG_PER_RAD,
+            "b": self.poses[:, 4] * DEG_PER_RAD,
+            "c": self.poses[:, 5] * DEG_PER_RAD,
+            "load_x": self.load_dirs[:, 0],
+            "load_y": self.load_dirs[:, 1],
+            "load_z": self.load_dirs[:, 2],
+            "k_load": self.k_load,
+            "k_min": self.k_min,
+        }
+        if self.force_N is not None:
+            cols["deflection_um"] = self.deflection_um
+        cols["reachable"] = self.reachable
+        cols["binding"] = self.binding
+        for i in range(6):
+            cols[f"L{i + 1}"] = self.lengths[:, i]
+        cols["t"] = tp.t
+        cols["feed"] = tp.feed
+        for key, values in self.constraints.items():
+            if key not in ("reachable", "binding"):
+                cols[key] = values
+        return pd.DataFrame(cols)
+
+
+# ------------------------------------------------------------------------------------------- evaluation
+
+
+def evaluate(
+    toolpath: Toolpath,
+    machine: MachineSpec,
+    placement: Placement | None = None,
+    *,
+    load: LoadSpec | None = None,
+    model: Model = "truss",
+    force_N: float | None = None,
+    tool_length: float | None = None,
+    all_pairs: bool = False,
+    weakest_lines: int = 10,
+) -> Evaluation:
+    """Evaluate stiffness and reachability at every step of a tool path.
+
+    Parameters
+    ----------
+    toolpath : Toolpath
+        Interpolated program (:func:`gcode_stiffness.toolpath.interpolate`), placement frame.
+    machine : MachineSpec
+    placement : Placement, optional
+        Where the program's work zero sits (default: the origin, i.e. program coordinates are machine
+        coordinates).
+    load : LoadSpec, optional
+        Load direction rule (default tangential).
+    model : {"truss", "rigid"}
+    force_N : float, optional
+        Cutting force magnitude for the deflection column [N].
+    tool_length : float, optional
+        Override the tool length in force (the load point's distance beyond the controlled point along the
+        tool) [mm]; by default the tool path's per-step ``tool_length``.
+    all_pairs : bool
+        Check all 15 strut pairs for interference instead of the adjacent ones.
+    weakest_lines : int
+        How many weakest NC lines the summary lists.
+
+    Returns
+    -------
+    Evaluation
+    """
+    placement = placement or Placement()
+    load = load or LoadSpec()
+    n = len(toolpath)
+    w2m = placement.transform()
+    poses = toolpath.poses_in_machine(w2m) if n else np.zeros((0, 6))
+    tangent = _tangent_in_machine(toolpath, w2m[:3, :3])
+    dirs = load_directions(load, poses, tangent, machine)
+    tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
+
+    k_load = np.full(n, np.nan)
+    k_min = np.full(n, np.nan)
+    lengths = np.full((n, 6), np.nan)
+    valid = np.zeros(n, dtype=bool)
+    constraint_cols: dict[str, list[np.ndarray]] = {}
+    margins: dict[str, list[np.ndarray]] = {k: [] for k in CONSTRAINT_KINDS}
+    values: dict[str, list[np.ndarray]] = {}
+    for start in range(0, n, EVAL_CHUNK):
+        sl = slice(start, min(start + EVAL_CHUNK, n))
+        ts = tip_stiffness(machine, poses[sl], model, tool_length=tl[sl])
+        k_load[sl] = ts.along(dirs[sl])
+        k_min[sl] = ts.weakest()
+        lengths[sl] = ts.lengths
+        valid[sl] = ts.valid
+        cr = evaluate_constraints(machine, poses[sl], all_pairs=all_pairs)
+        for key, col in cr.to_columns().items():
+            constraint_cols.setdefault(key, []).append(np.asarray(col))
+        for key in CONSTRAINT_KINDS:
+            margins[key].append(cr.margins[key])
+        for key, v in cr.values.items():
+            values.setdefault(key, []).append(v)
+    columns = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in constraint_cols.items()}
+    if n == 0:
+        columns = {"reachable": np.zeros(0, dtype=bool), "binding": np.zeros(0, dtype=str)}
+    merged_margins = {k: np.concatenate(v) if v else np.zeros(0) for k, v in margins.items()}
+    merged_values = {k: np.concatenate(v) for k, v in values.items()}
+    reachable = columns["reachable"].astype(bool) & valid
+    binding = np.where(valid | ~columns["reachable"].astype(bool), columns["binding"], "stiffness").astype(str)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        deflection = (force_N / k_load) * UM_PER_MM if force_N is not None else np.full(n, np.nan)
+
+    violations = find_violations(toolpath.line, machine, merged_margins, merged_values, valid, all_pairs)
+    summary = _summarise(toolpath, k_load, k_min, deflection, reachable, violations, weakest_lines)
+    return Evaluation(
+        toolpath=toolpath,
+        placement=placement,
+        poses=poses,
+        load_dirs=dirs,
+        k_load=k_load,
+        k_min=k_min,
+        deflection_um=deflection,
+        lengths=lengths,
+        constraints=columns,
+        reachable=reachable,
+        binding=binding,
+        stiffness_valid=valid,
+        summary=summary,
+        machine_name=machine.name,
+        model=model,
+        load=load,
+        force_N=force_N,
+    )
+
+
+def _tangent_in_machine(toolpath: Toolpath, rot: Array) -> Array:
+    """Unit tangents in the machine frame, NaN gaps filled (module docstring).
+
+    A step with no direction of its own takes the last defined tangent of a *cutting* step before it (the
+    next one when there is none before), so a dwell or a zero-length move inside a cut is loaded like the
+    cut, never like the rapid that brought the tool there.
+    """
+    t = np.array(toolpath.tangent, dtype=float)
+    rows = ~toolpath.in_machine_frame
+    t[rows] = t[rows] @ rot.T
+    own = np.all(np.isfinite(t), axis=1)
+    source = own & toolpath.cutting
+    if own.all() or not source.any():
+        return t
+    idx = np.where(source, np.arange(len(t)), -1)
+    np.maximum.accumulate(idx, out=idx)  # last cutting step with a tangent, at or before each step
+    idx[idx < 0] = int(np.argmax(source))  # before the first one: the first one
+    filled = t[idx]
+    return np.where(own[:, None], t, filled)
+
+
+def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: MachineSpec) -> Array:
+    """Unit load directions (N, 3) in the machine frame for a :class:`LoadSpec` (module docstring)."""
+    n = poses.shape[0]
+    if load.mode in ("x", "y", "z"):
+        d = np.zeros((n, 3))
+        d[:, "xyz".index(load.mode)] = 1.0
+        return d
+    if load.mode == "vector":
+        v = np.asarray(load.vector, dtype=float)
+        norm = np.linalg.norm(v)
+        if not norm > 0:
+            raise ValueError("load vector must not be zero")
+        return np.broadcast_to(v / norm, (n, 3)).copy()
+    # spindle (tool) axis in the machine frame at each step, from the tip toward the spindle
+    rot = rotation_matrix(poses[:, 3], poses[:, 4], poses[:, 5])
+    axis = rot @ np.asarray(machine.spindle_axis)
+    if load.mode == "radial":
+        toward = np.zeros((n, 3))
+        toward[:, 0] = load.point[0] - poses[:, 0]
+        toward[:, 1] = load.point[1] - poses[:, 1]
+        # keep only the part perpendicular to the spindle axis ("planar force vector")
+        toward -= np.einsum("ni,ni->n", toward, axis)[:, None] * axis
+        return _normalise(toward)
+    if load.mode == "tangential":
+        return _normalise(tangent)
+    # cutting force model
+    f_t, f_r, f_a = load.ratios
+    feed = _normalise(tangent)
+    radial = _normalise(np.cross(axis, feed))
+    return _normalise(-f_t * feed + f_r * radial + f_a * axis)
+
+
+def _normalise(v: Array) -> Array:
+    norm = np.linalg.norm(v, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = v / norm[:, None]
+    out[~(norm > 1e-12)] = np.nan
+    return out
+
+
+# ------------------------------------------------------------------------------------------- violations
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Inclusive (start, end) index pairs of the runs of True in a boolean array."""
+    if not mask.any():
+        return []
+    padded = np.concatenate([[False], mask, [False]])
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def find_violations(
+    line: NDArray[np.int64],
+    machine: MachineSpec,
+    margins: dict[str, Array],
+    values: dict[str, Array],
+    stiffness_valid: NDArray[np.bool_],
+    all_pairs: bool = False,
+) -> list[Violation]:
+    """Group the steps that break each constraint into runs of consecutive steps, with worst value and limit."""
+    out: list[Violation] = []
+    if line.size == 0:
+        return out
+    for kind in CONSTRAINT_KINDS:
+        m = margins.get(kind)
+        if m is None:
+            continue
+        with np.errstate(invalid="ignore"):
+            bad = m < 0
+        for a, b in _runs(bad):
+            out.append(_violation(kind, a, b, line, machine, values, all_pairs))
+    invalid = ~stiffness_valid & np.all([margins[k] >= 0 for k in CONSTRAINT_KINDS if k in margins], axis=0)
+    for a, b in _runs(invalid):
+        out.append(
+            Violation("stiffness", int(line[a]), int(line[b]), a, b, b - a + 1, math.nan, math.nan, "",
+                      "no finite stiffness (singular pose or non-positive strut stiffness)")
+        )  # fmt: skip
+    out.sort(key=lambda v: (v.first_step, v.kind))
+    return out
+
+
+def _violation(kind, a, b, line, machine, values, all_pairs) -> Violation:
+    sl = slice(a, b + 1)
+    first, last, steps = int(line[a]), int(line[b]), b - a + 1
+    if kind == "strut_length":
+        lens = values["lengths"][sl]
+        over = lens - machine.length_max
+        under = machine.length_min - lens
+        if np.nanmax(over) >= np.nanmax(under):
+            i = int(np.nanargmax(np.nanmax(over, axis=0)))
+            return Violation(kind, first, last, a, b, steps, float(np.nanmax(lens[:, i])),
+                             float(machine.length_max[i]), "mm", f"strut {i + 1} too long")  # fmt: skip
+        i = int(np.nanargmax(np.nanmax(under, axis=0)))
+        return Violation(kind, first, last, a, b, steps, float(np.nanmin(lens[:, i])), float(machine.length_min[i]),
+                         "mm", f"strut {i + 1} too short")  # fmt: skip
+    if kind in ("base_joint_angle", "platform_joint_angle"):
+        key = "theta_base" if kind == "base_joint_angle" else "theta_platform"
+        limit = machine.base_max_angle if kind == "base_joint_angle" else machine.platform_max_angle
+        excess = values[key][sl] - limit
+        i = int(np.nanargmax(np.nanmax(excess, axis=0)))
+        return Violation(kind, first, last, a, b, steps, float(np.degrees(np.nanmax(values[key][sl, i]))),
+                         float(np.degrees(limit[i])), "deg", f"joint {i + 1}")  # fmt: skip
+    if kind == "strut_interference":
+        dist = values["strut_distance"][sl]
+        j = int(np.nanargmin(np.nanmin(dist, axis=0)))
+        from gcode_stiffness.machine.constraints import ADJACENT_PAIRS, ALL_PAIRS
+
+        pair = (ALL_PAIRS if all_pairs else ADJACENT_PAIRS)[j]
+        return Violation(kind, first, last, a, b, steps, float(np.nanmin(dist[:, j])), machine.strut_diameter, "mm",
+                         f"struts {pair[0] + 1} and {pair[1] + 1}")  # fmt: skip
+    cond = values["condition_number"][sl]
+    return Violation(kind, first, last, a, b, steps, float(np.nanmax(cond)), machine.max_condition_number, "",
+                     "strut Jacobian condition number")  # fmt: skip
+
+
+def _summarise(toolpath, k_load, k_min, deflection, reachable, violations, n_weakest) -> Summary:
+    cutting = toolpath.cutting & reachable & np.isfinite(k_load)
+    k = k_load[cutting]
+    n = len(toolpath)
+    if k.size:
+        stats = (float(k.min()), float(k.mean()), float(k.max()), float(k.max() - k.min()), float(k.std()))
+        weakest_k_min = float(np.nanmin(k_min[cutting]))
+        max_defl = float(np.nanmax(deflection[cutting])) if np.isfinite(deflection[cutting]).any() else math.nan
+    else:
+        stats = (math.nan,) * 5
+        weakest_k_min = math.nan
+        max_defl = math.nan
+    weakest: list[tuple[int, float]] = []
+    if k.size:
+        frame = pd.DataFrame({"line": toolpath.line[cutting], "k": k})
+        per_line = frame.groupby("line", sort=False)["k"].min().sort_values(kind="stable")
+        weakest = [(int(ln), float(v)) for ln, v in per_line.head(n_weakest).items()]
+    return Summary(
+        steps=n,
+        cutting_steps=int(toolpath.cutting.sum()),
+        unreachable_steps=int((~reachable).sum()),
+        k_min=stats[0],
+        k_mean=stats[1],
+        k_max=stats[2],
+        k_range=stats[3],
+        k_std=stats[4],
+        weakest_k_min=weakest_k_min,
+        max_deflection_um=max_defl,
+        machining_time_s=float(toolpath.t[-1]) if n else 0.0,
+        weakest_lines=weakest,
+        violations=violations,
+    )
