@@ -140,10 +140,10 @@ def points_frame(result: CalibrationResult) -> pd.DataFrame:
     if np.any(meas.poses[:, 3:]):
         for i, name in enumerate("abc"):
             frame[name] = meas.poses[:, 3 + i] * DEG_PER_RAD
-    frame["load"] = [
-        label if label != "d" else "({:.3g},{:.3g},{:.3g})".format(*d)
-        for label, d in zip(meas.labels, meas.directions, strict=True)
-    ]
+    frame["load"] = list(meas.labels)
+    if "d" in meas.labels:  # a given load direction: show it (unit, machine frame)
+        for i, name in enumerate(("dx", "dy", "dz")):
+            frame[name] = meas.directions[:, i]
     frame["measured"] = meas.stiffness
     frame["model_initial"] = result.model_initial
     frame["model_fitted"] = result.model_fitted
