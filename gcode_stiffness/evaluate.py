@@ -9,8 +9,9 @@ Placement
 The tool path's poses are in the *placement frame*, the frame of the program's G54 (see
 :mod:`gcode_stiffness.moves`). :class:`Placement` says where that frame sits in the machine frame: a
 translation ``(x, y, z)`` [mm] and a rotation ``c`` about the machine's spindle (Z) axis [rad]. By default
-it is the G54 value the program was read with (its x, y, z; G54's rotary components are angle offsets that
-the reader already applied); ``--offset`` overrides it. Machine-frame steps (G53, G28/G30) are not moved.
+it is the G54 value the program was read with (its x, y, z, and its rotary components added to the angles
+per axis, as LinuxCNC applies work offsets); ``--offset`` overrides it. Machine-frame steps (G53,
+G28/G30) are not moved.
 
 Load directions (:class:`LoadSpec`)
 -----------------------------------
@@ -79,12 +80,16 @@ class Placement:
         Position of the work zero, machine frame [mm].
     c : float
         Rotation of the part about the machine's spindle (Z) axis [rad].
+    angle_offsets : tuple of 3 floats
+        Rotary work offsets ``(a, b, c)`` added to the programmed angles, per axis as LinuxCNC adds work
+        offsets [rad] (a G54 with rotary values); not a rotation of the positions.
     """
 
     x: float = 0.0
     y: float = 0.0
     z: float = 0.0
     c: float = 0.0
+    angle_offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def transform(self) -> Array:
         """``work2machine`` as a 4×4 matrix."""
@@ -95,8 +100,18 @@ class Placement:
 
     @staticmethod
     def from_offset(values: tuple[float, ...]) -> Placement:
-        """From a G54-style tuple ``(x, y, z[, a, b, c])`` [mm, rad]: the translation only (module docstring)."""
-        return Placement(float(values[0]), float(values[1]), float(values[2]), 0.0)
+        """From a G54-style tuple ``(x, y, z[, a, b, c])`` [mm, rad]: translation plus per-axis angle offsets."""
+        v = [float(x) for x in values] + [0.0] * (6 - len(values))
+        return Placement(v[0], v[1], v[2], 0.0, (v[3], v[4], v[5]))
+
+    def apply(self, toolpath: Toolpath) -> Array:
+        """The tool path's poses in the machine frame, shape (N, 6) [mm, rad]."""
+        if not len(toolpath):
+            return np.zeros((0, 6))
+        poses = toolpath.poses_in_machine(self.transform())
+        if any(self.angle_offsets):
+            poses[~toolpath.in_machine_frame, 3:] += np.asarray(self.angle_offsets)
+        return poses
 
 
 @dataclass(frozen=True)
@@ -352,7 +367,7 @@ def evaluate(
     load = load or LoadSpec()
     n = len(toolpath)
     w2m = placement.transform()
-    poses = toolpath.poses_in_machine(w2m) if n else np.zeros((0, 6))
+    poses = placement.apply(toolpath)
     tangent = _tangent_in_machine(toolpath, w2m[:3, :3])
     dirs = load_directions(load, poses, tangent, machine)
     tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
