@@ -144,3 +144,18 @@ def test_truss_model_on_a_machine_without_a_locked_platform_is_an_error(tmp_path
     )
     assert code == 0, err
     assert "k_N_per_m" in out
+
+
+def test_direction_layout_and_output_file(tmp_path, capsys):
+    meas = tmp_path / "d.csv"
+    meas.write_text("x,y,z,a,b,c,k,dx,dy,dz\n0,0,800,0,0,0,50000,1,0,0\n0,0,800,5,0,0,52000,3,4,0\n", encoding="utf-8")
+    out_file = tmp_path / "out.json"
+    argv = ["calibrate", "--machine", INGERSOLL, "--measurements", str(meas), "--params", "k1", "--format", "json"]
+    code, out, err = run(capsys, *argv, "-o", str(out_file))
+    assert code == 0 and out == "", err
+    doc = json.loads(out_file.read_text())
+    assert list(doc["fitted"]) == ["k1_N_per_m"] and doc["initial"] == {"k1_N_per_m": 46.5e6}
+    second = doc["points"][1]
+    assert second["a"] == pytest.approx(5.0) and second["load"] == "d"
+    assert (second["dx"], second["dy"], second["dz"]) == pytest.approx((0.6, 0.8, 0.0))
+    assert [p["z"] for p in doc["planes"]] == [800.0]
