@@ -296,11 +296,15 @@ class Interpreter:
                     base = self._blk_base
                     nblk = len(blk)
                 if len(self.buf) >= limit:
-                    yield self._flush()
+                    yield from self._flush_full(chunk_moves)
                     yielded = True
         except _End:
             pass
         else:
+            if self.loops:
+                kind, label, start, _ = self.loops[-1]
+                self._line, self._text = start + 1, self.lines[start]
+                raise self.err(1, f"File ended inside the o{self._label(label)} {kind} loop")
             if self.calls:
                 f = self.calls[-1]
                 self._line, self._text = f.line, self.lines[f.line - 1]
@@ -309,8 +313,20 @@ class Interpreter:
                 self._line = len(self.lines)
                 self._text = self.lines[-1] if self.lines else ""
                 raise self.err(1, "File ended with no percent sign (%)")
+        if len(self.buf) > chunk_moves * ROW:
+            yield from self._flush_full(chunk_moves)
+            yielded = True
         if len(self.buf) or not yielded:
             yield self._flush()
+
+    def _flush_full(self, chunk_moves: int):
+        """Yield tables of exactly ``chunk_moves`` rows while the buffer holds that many (a cycle adds several)."""
+        n = chunk_moves * ROW
+        while len(self.buf) >= n:
+            rest = self.buf[n:]
+            del self.buf[n:]
+            yield self._flush()
+            self.buf = rest
 
     def _flush(self) -> MoveTable:
         a = np.frombuffer(self.buf, dtype=np.float64).reshape(-1, ROW) if len(self.buf) else np.zeros((0, ROW))

@@ -1,0 +1,12 @@
+(golden: the G20 twin of units-mm.nc)
+G20 G90 G17 G94
+F10
+G0 X0 Y0 Z1
+G1 Z-0.1
+G1 X2 Y1
+G2 X3 Y0 I0 J-1
+G3 X2 Y-1 R1
+G91 G1 X-0.5 Y0.5
+G90 G0 Z1
+G4 P0.5
+M2
