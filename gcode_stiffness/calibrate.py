@@ -170,6 +170,15 @@ class _Evaluator:
         self.model = model
         law = machine.strut_law
         lengths = strut_lengths(machine, measurements.poses)  # (M, 6)
+        soft = ~np.all(law.stiffness(lengths) > 0, axis=1)
+        if np.any(soft):
+            i = int(np.flatnonzero(soft)[0])
+            raise DataFileError(
+                measurements.source,
+                int(measurements.rows[i]),
+                f"the machine's strut law gives k <= 0 at this pose's strut lengths "
+                f"({', '.join(f'{v:.1f}' for v in lengths[i])} mm)",
+            )
         if law.kind == "linear":
             self.w1 = (lengths - law.L2) / (law.L1 - law.L2)
         else:

@@ -331,3 +331,12 @@ def test_singular_pose_names_its_line(ingersoll):
     with pytest.raises(DataFileError) as info:
         cal.calibrate(ingersoll, bad, ("k1",))
     assert info.value.row == bad.rows[1] and "singular" in info.value.reason
+
+
+def test_pose_where_the_strut_law_is_not_positive_names_its_line(ingersoll):
+    """The linear law 46.5e6 → 32.5e6 N/m from 2561.6 to 3213.2 mm reaches zero near 6.2 m: a pose that far away."""
+    meas = synthetic(ingersoll, np.array([[0.0, 0.0, 800.0, 0, 0, 0]] * 2), np.eye(3)[:2])
+    far = dataclasses.replace(meas, poses=np.array([[0.0, 0.0, 800.0, 0, 0, 0], [0.0, 0.0, -4000.0, 0, 0, 0]]))
+    with pytest.raises(DataFileError) as info:
+        cal.calibrate(ingersoll, far, ("k1",))
+    assert info.value.row == far.rows[1] and "k <= 0" in info.value.reason
