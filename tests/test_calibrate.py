@@ -340,3 +340,12 @@ def test_pose_where_the_strut_law_is_not_positive_names_its_line(ingersoll):
     with pytest.raises(DataFileError) as info:
         cal.calibrate(ingersoll, far, ("k1",))
     assert info.value.row == far.rows[1] and "k <= 0" in info.value.reason
+
+
+@pytest.mark.parametrize("metric", ["mean-rel", "rms"])
+@pytest.mark.parametrize("start", [(20e3, 20e3), (100e3, 60e3), (30e3, 50e3)])
+def test_table1_fit_does_not_depend_on_the_start(ingersoll, table1, metric, start):
+    reference = cal.calibrate(ingersoll, table1, ("k1", "k2"), metric)
+    other = cal.calibrate(with_params(ingersoll, *start, ingersoll.platform_element_stiffness), table1, metric=metric)
+    assert np.allclose(other.values, reference.values, rtol=1e-6)
+    assert other.objective == pytest.approx(reference.objective, rel=1e-9)
