@@ -1,0 +1,159 @@
+"""Conformance over the shared corpus of public NC programs (../shared/corpus, never copied into the repo).
+
+Every file must either give a MoveTable or stop with an NCProgramError at the line named below, for the reason
+named below. The expected failures were checked by reading each line against LinuxCNC's rules (notes §4 of
+shared/notes/gcode-and-pygcode.md): the ``bad-arc`` files fail with LinuxCNC's own message (their line 1), the
+``good-arc`` file passes, ``no-ijr`` fails with "R i j k words all missing for arc"; the others are genuine errors
+under LinuxCNC (no F before G1, a modal G2 with no centre, an arc whose centre does not fit) or features we
+refuse on purpose (M428 remap, W axis, G5.1, G33.1, polar words, M25).
+
+Run ``python tests/test_corpus.py`` to print the pass/fail table (in Markdown) that the README shows.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcode_stiffness.errors import NCProgramError
+from gcode_stiffness.ncprogram import read_program
+
+REPO = Path(__file__).resolve().parent.parent
+CORPUS = Path(os.environ.get("GCODE_STIFFNESS_CORPUS", REPO.parent / "shared" / "corpus"))
+
+#: file -> None (must pass) or (line, reason substring).
+EXPECTED: dict[str, tuple[int, str] | None] = {
+    "3D_Chips.ngc": None,
+    "3dtest.ngc": None,
+    "Circle_Diamond_Square_Calibration.gcode": (624, "Radius to end of arc differs from radius to start"),
+    "arc-xz-plane.gcode": None,
+    "arc-yz-plane.gcode": None,
+    "arcspiral.ngc": None,
+    "bad-arc.big.imperial.center-format.ngc": (6, "Radius to end of arc differs from radius to start"),
+    "bad-arc.small.metric.center-format.ngc": (6, "Radius to end of arc differs from radius to start"),
+    "boat-xyzac.ngc": (2, "Unknown M code used: M428"),
+    "boat-xyzbc.ngc": (2, "Unknown M code used: M428"),
+    "botomata_bottom.nc": None,
+    "cameo.nc": None,
+    "cds.ngc": None,
+    "circle-inch.gcode": None,
+    "cone.ngc": (34, "W axis words are not supported"),
+    "daisy.ngc": None,
+    "example3.gcode": None,
+    "flower_mold.nc": None,
+    "full-circle-without-xyz.gcode": (11, "R i j k words all missing for arc"),
+    "g18-g98-g81.ngc": None,
+    "genes-encoder.ngc": None,
+    "good-arc.small.metric.center-format.ngc": None,
+    "helical-thread-milling.gcode": None,
+    "impeller-7bl-xyzac.ngc": (4, "Unknown M code used: M428"),
+    "mmount.ngc": (314, "G33.1 rigid tapping is not supported"),
+    "no-ijr.ngc": (2, "R i j k words all missing for arc"),
+    "polar.ngc": (10, "Polar coordinates (^ word) are not supported"),
+    "program_1.gcode": (9, "Cannot do G1 with zero feed rate"),
+    "program_2.gcode": (13, "Radius to end of arc differs from radius to start"),
+    "skeleton.ngc": None,
+    "systems.ngc": (15, "G5.1 quadratic spline is not supported"),
+    "tball-pocket.gcode": None,
+    "test.ngc": None,
+    "test_centroid_01.ngc": (35, "Unknown M code used: M25"),
+    "test_linuxcnc_00.ngc": (17, "Cannot do G1 with zero feed rate"),
+    "test_linuxcnc_imperial_ref.ngc": None,
+    "tiger.nc": None,
+    "tiny_cat_outline.ngc": None,
+    "tort.ngc": None,
+    "vcarve.ngc": None,
+}
+BIG = 100_000  # bytes: files above this are compared against the (slow, pygcode) strict path only in slow tests
+
+needs_corpus = pytest.mark.skipif(
+    not CORPUS.is_dir(), reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)"
+)
+
+
+def _files() -> list[str]:
+    if not CORPUS.is_dir():
+        return sorted(EXPECTED)
+    return sorted(p.name for p in CORPUS.iterdir() if p.is_file() and p.suffix != ".md")
+
+
+def run_file(name: str, tokenizer: str = "auto"):
+    """(MoveTable or None, NCProgramError or None) for one corpus file."""
+    try:
+        return read_program(CORPUS / name, tokenizer=tokenizer), None
+    except NCProgramError as exc:
+        return None, exc
+
+
+@needs_corpus
+def test_corpus_has_the_expected_files():
+    assert set(_files()) == set(EXPECTED)
+
+
+@needs_corpus
+@pytest.mark.parametrize("name", _files())
+def test_corpus_file(name):
+    table, error = run_file(name)
+    expected = EXPECTED[name]
+    if expected is None:
+        assert error is None, str(error)
+        assert len(table) > 0
+        assert np.all(np.isfinite(table.end)) and np.all(table.duration >= 0)
+    else:
+        assert error is not None, "expected an NCProgramError"
+        line, reason = expected
+        assert error.line == line, str(error)
+        assert reason in error.reason, str(error)
+        assert str(error).startswith(f"{CORPUS / name}:{line}:")
+
+
+def _same_tables(a, b) -> None:
+    for name in ("line", "motion", "cutting", "in_machine_frame", "plane_axis", "direction", "turns", "tool"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for name in ("start", "end", "center", "radius", "feed", "duration", "tool_length", "spindle_speed"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.comments == b.comments and a.messages == b.messages
+
+
+def _strict_params():
+    out = []
+    for name in _files():
+        big = CORPUS.is_dir() and (CORPUS / name).stat().st_size > BIG
+        out.append(pytest.param(name, marks=pytest.mark.slow) if big else name)
+    return out
+
+
+@needs_corpus
+@pytest.mark.parametrize("name", _strict_params())
+def test_fast_and_strict_tokenizers_give_identical_tables(name):
+    fast, fast_err = run_file(name, "auto")
+    strict, strict_err = run_file(name, "strict")
+    if fast_err is not None or strict_err is not None:
+        assert str(fast_err) == str(strict_err)
+    else:
+        _same_tables(fast, strict)
+
+
+def corpus_table() -> str:
+    """The README's per-file table, from an actual run."""
+    rows = ["| file | result | moves / error |", "|---|---|---|"]
+    for name in _files():
+        table, error = run_file(name)
+        if error is None:
+            rows.append(f"| {name} | pass | {len(table)} moves |")
+        else:
+            reason = error.reason if len(error.reason) < 90 else error.reason[:87] + "..."
+            rows.append(f"| {name} | error, line {error.line} | {reason} |")
+    n_pass = sum(1 for r in rows[2:] if "| pass |" in r)
+    rows.append(f"\n{n_pass} of {len(rows) - 2} files give a MoveTable; the others stop at the line shown.")
+    return "\n".join(rows)
+
+
+if __name__ == "__main__":
+    if not CORPUS.is_dir():
+        sys.exit(f"corpus not found at {CORPUS}")
+    print(corpus_table())
