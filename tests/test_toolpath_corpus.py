@@ -1,0 +1,81 @@
+"""Issue 4, "must show" 1 (tool-path part): over the corpus, the fast and strict reading paths give identical
+tool paths on every file both accept, and every file either yields a tool path or fails with an NCProgramError.
+
+Corpus from ``GCODE_STIFFNESS_CORPUS`` (default ``../shared/corpus``); skipped with a reason when absent.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcode_stiffness.errors import NCProgramError
+from gcode_stiffness.toolpath import Toolpath, interpolate
+
+ncprogram = pytest.importorskip("gcode_stiffness.ncprogram", reason="NC reader not available")
+pytest.importorskip("gcode_stiffness.nc_interp", reason="NC interpreter not available")
+
+CORPUS = Path(
+    os.environ.get("GCODE_STIFFNESS_CORPUS", Path(__file__).resolve().parents[1] / ".." / "shared" / "corpus")
+)
+FILES = sorted(p for p in CORPUS.glob("*") if p.suffix.lower() in (".nc", ".ngc", ".gcode")) if CORPUS.is_dir() else []
+BIG = 100_000  # bytes: files above this are marked slow
+
+
+def _param(path: Path):
+    marks = [pytest.mark.slow] if path.stat().st_size > BIG else []
+    return pytest.param(path, id=path.name, marks=marks)
+
+
+def read(path: Path, tokenizer: str):
+    try:
+        return ncprogram.read_program(path, tokenizer=tokenizer), None
+    except NCProgramError as exc:
+        return None, exc
+
+
+def assert_same_path(a: Toolpath, b: Toolpath) -> None:
+    assert len(a) == len(b)
+    for name in ("poses", "tangent", "t", "feed", "tool_length"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for name in ("line", "motion", "cutting", "in_machine_frame", "tool", "move_index"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+@pytest.mark.skipif(not FILES, reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)")
+@pytest.mark.parametrize("path", [_param(p) for p in FILES])
+def test_fast_and_strict_paths_give_identical_toolpaths(path):
+    fast, fast_err = read(path, "auto")
+    strict, strict_err = read(path, "strict")
+    if fast_err is not None or strict_err is not None:
+        # Both fail, at the same place for the same reason.
+        assert fast_err is not None and strict_err is not None, (fast_err, strict_err)
+        assert str(fast_err) == str(strict_err)
+        assert fast_err.line >= 1
+        return
+    path_fast = interpolate(fast, step_mm=1.0, chord_tol_mm=0.01)
+    assert_same_path(path_fast, interpolate(strict, step_mm=1.0, chord_tol_mm=0.01))
+    assert len(path_fast) >= len(fast)  # at least one step per move
+    assert np.isfinite(path_fast.poses).all()
+    assert np.all(np.diff(path_fast.t) >= 0)
+
+
+@pytest.mark.skipif(not FILES, reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)")
+def test_arc_files_interpolate_on_their_radius():
+    """good-arc passes (LinuxCNC tests/interp/good); its arc steps stay between the start and end radius."""
+    path = CORPUS / "good-arc.small.metric.center-format.ngc"
+    if not path.exists():
+        pytest.skip("good-arc file missing from the corpus")
+    moves = ncprogram.read_program(path)
+    arcs = np.flatnonzero(moves.motion == 2)
+    assert arcs.size >= 1
+    tp = interpolate(moves, chord_tol_mm=0.001)
+    for i in arcs:
+        sel = tp.move_index == i
+        r = np.linalg.norm(tp.poses[sel, :2] - moves.center[i, :2], axis=1)
+        r0 = np.linalg.norm(moves.start[i, :2] - moves.center[i, :2])
+        r1 = np.linalg.norm(moves.end[i, :2] - moves.center[i, :2])
+        assert r.min() >= min(r0, r1) - 1e-9 and r.max() <= max(r0, r1) + 1e-9
