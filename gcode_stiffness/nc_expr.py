@@ -192,6 +192,8 @@ def _parse_unary(text: str, low: str, pos: int, depth: int) -> tuple[tuple, int]
         num = parse_number(low, p)
         if num is None:
             raise ExprError(p + 1, "Bad number format")
+        if num[0] >= 1e300:
+            raise ExprError(p + 1, "Number too large")
         return ("const", num[0]), num[1]
     if c.isalpha():
         q = p

@@ -43,6 +43,7 @@ PECK_RAPID_DELTA = 0.254
 ROW = 28  # numbers per row in the flat buffer
 BATCH_LINES = 8192  # lines read (and fast-tokenized) at a time
 MAX_CALL_DEPTH = 200
+MAX_TURNS = 10_000
 
 # Modal groups (LinuxCNC rs274ngc), keyed by 10×G number.
 G_GROUP = {0: 1, 10: 1, 20: 1, 30: 1, 40: 0, 100: 0, 170: 2, 180: 2, 190: 2, 200: 6, 210: 6, 280: 0, 281: 0}
@@ -318,6 +319,12 @@ class Interpreter:
             yielded = True
         if len(self.buf) or not yielded:
             yield self._flush()
+
+    def _spend(self, n: int) -> None:
+        """Count ``n`` more executed blocks (cycle repeats, pecks), so no single line can run unbounded."""
+        self.executed += n
+        if self.executed > self.max_blocks:
+            raise self.err(1, f"More than {self.max_blocks} blocks executed (endless loop?); raise max_blocks")
 
     def _flush_full(self, chunk_moves: int):
         """Yield tables of exactly ``chunk_moves`` rows while the buffer holds that many (a cycle adds several)."""
@@ -616,7 +623,7 @@ class Interpreter:
             return False
         u = self.units
         if f is not None:
-            if f < 0.0:
+            if not 0.0 <= f < 1e15:
                 return False
             feed = f * u
         else:
@@ -641,6 +648,8 @@ class Interpreter:
             ez = z * u if z is not None else p2
         dx, dy, dz = ex - p0, ey - p1, ez - p2
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if not dist < 1e15:
+            return False
         m = self.m
         mx, my, mz = ex + ox + tx, ey + oy + ty, ez + oz + tz
         self.feed = feed
@@ -892,6 +901,8 @@ class Interpreter:
         col: dict[str, int] = {}
         for w in words:
             letter = w.letter
+            if not -1e15 < w.value < 1e15:
+                raise self.err(w.column, f"Number too large in {letter} word")
             if letter == "G":
                 gs.append(w)
             elif letter == "M":
@@ -1103,6 +1114,7 @@ class Interpreter:
                     raise self.err(col.get("L", mcol), "M98 L must be a non-negative integer")
                 if reps == 0:
                     return i + 1
+                self._spend(int(reps))
                 num = int(v["P"])
                 start = self.fanuc.get(num)
                 if start is None:
@@ -1295,6 +1307,8 @@ class Interpreter:
             if pv != int(pv) or pv < 1:
                 raise self.err(col["P"], "P value not a positive integer with G2/G3")
             turns = int(pv)
+            if turns > MAX_TURNS:
+                raise self.err(col["P"], f"More than {MAX_TURNS} turns in one arc")
         p = self.p
         tp = self._target(v)
         a0, b0 = p[f_i], p[s_i]
@@ -1418,6 +1432,7 @@ class Interpreter:
             if v["L"] != int(v["L"]) or v["L"] < 1:
                 raise self.err(col["L"], "L word must be a positive integer in a canned cycle")
             reps = int(v["L"])
+        self._spend(reps)
         old = self.p[n_i]
         p = self.p
         if self.incremental:
@@ -1467,6 +1482,7 @@ class Interpreter:
                 dwell(dwell_s)
                 leg(a, b, clear, False)
             elif code in (730, 830):
+                self._spend(reps * int(min((r - bottom) / q, 1e12)))
                 depth = r - q
                 while depth > bottom:
                     leg(a, b, depth, True)

@@ -94,6 +94,8 @@ def _signed_value(text: str, low: str, pos: int, letter: str) -> tuple[object, i
         if num is None:
             raise ScanError(p + 1, "Bad number format")
         value, q = num
+        if value >= 1e15:
+            raise ScanError(p + 1, f"Number too large in {letter} word")
         if q < n and low[q] == ".":
             raise ScanError(q + 1, "Bad number format")
         r = q
