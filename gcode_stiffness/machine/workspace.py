@@ -38,6 +38,7 @@ O. Masory and J. Wang, "Workspace evaluation of Stewart platforms", Advanced Rob
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -57,6 +58,8 @@ PAPER_KINDS = ("strut_length", "base_joint_angle", "platform_joint_angle", "stru
 METHODS = ("slices", "voxels")
 
 Progress = Callable[[float], None]
+Reach = Callable[[Array], tuple[NDArray[np.bool_], int]]
+_NO_ORI = np.zeros((0, 3))
 
 
 @dataclass(frozen=True)
@@ -263,12 +266,49 @@ def workspace_volume(
     box = reach_box(machine, ori)
     if box is None:
         return WorkspaceResult(0.0, math.nan, math.nan, method, ori, kinds, {}, [], 0)
+
+    def reach(points: Array) -> tuple[NDArray[np.bool_], int]:
+        return reachable_positions(machine, points, ori, kinds)
+
+    res = volume_of(reach, box, method=method, resolution=resolution, dgamma=dgamma, refine=refine, progress=progress)
+    return dataclasses.replace(res, orientations=ori, kinds=kinds)
+
+
+def volume_of(
+    reach: Reach,
+    box: tuple[ArrayLike, ArrayLike],
+    *,
+    method: str = "slices",
+    resolution: float | None = None,
+    dgamma: float = math.radians(2.0),
+    refine: int = 12,
+    progress: Progress | None = None,
+) -> WorkspaceResult:
+    """Volume of the set where ``reach`` is true, inside ``box``, by slices or voxels.
+
+    Parameters
+    ----------
+    reach : callable
+        ``reach(points (M, 3)) -> (inside (M,) bool, evaluations int)``.
+    box : (lo, hi), array_like, shape (3,) each
+        A box that contains the whole set [mm].
+    method, resolution, dgamma, refine, progress
+        As for :func:`workspace_volume`.
+
+    Returns
+    -------
+    WorkspaceResult
+        With empty ``orientations`` and ``kinds``.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    lo, hi = (np.asarray(v, dtype=float) for v in box)
     if method == "voxels":
-        return _voxels(machine, ori, kinds, box, resolution, progress)
-    return _slices(machine, ori, kinds, box, resolution, dgamma, refine, progress)
+        return _voxels(reach, (lo, hi), resolution, progress)
+    return _slices(reach, (lo, hi), resolution, dgamma, refine, progress)
 
 
-def _voxels(machine, ori, kinds, box, h, progress) -> WorkspaceResult:
+def _voxels(reach: Reach, box, h, progress) -> WorkspaceResult:
     lo, hi = box
     if h is None:
         h = float(np.min(hi - lo)) / 120.0
@@ -280,7 +320,7 @@ def _voxels(machine, ori, kinds, box, h, progress) -> WorkspaceResult:
     origin = centre - 0.5 * counts * coarse  # lower corner of the coarse grid
     axes = [origin[i] + (np.arange(counts[i]) + 0.5) * coarse for i in range(3)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    ok_c, evaluations = reachable_positions(machine, grid, ori, kinds)
+    ok_c, evaluations = reach(grid)
     if progress is not None:
         progress(0.1)
     ok_c = ok_c.reshape(tuple(counts))
@@ -299,7 +339,7 @@ def _voxels(machine, ori, kinds, box, h, progress) -> WorkspaceResult:
     for start in range(0, cells.shape[0], per):
         corner = origin + cells[start : start + per] * coarse
         pts = (corner[:, None, :] + offsets[None, :, :]).reshape(-1, 3)
-        ok, ev = reachable_positions(machine, pts, ori, kinds)
+        ok, ev = reach(pts)
         evaluations += ev
         total += int(ok.sum())
         if ok.any():
@@ -309,18 +349,18 @@ def _voxels(machine, ori, kinds, box, h, progress) -> WorkspaceResult:
             progress(0.1 + 0.9 * min(1.0, (start + per) / cells.shape[0]))
     z_min = min(z_hit) if z_hit else math.nan
     z_max = max(z_hit) if z_hit else math.nan
-    return WorkspaceResult(total * h**3, z_min, z_max, "voxels", ori, kinds, {"h": h}, [], evaluations)
+    return WorkspaceResult(total * h**3, z_min, z_max, "voxels", _NO_ORI, (), {"h": h}, [], evaluations)
 
 
-def _ray_scan(machine, ori, kinds, centre, z: Array, gamma: Array, rho: Array) -> tuple[NDArray[np.bool_], int]:
+def _ray_scan(reach: Reach, centre, z: Array, gamma: Array, rho: Array) -> tuple[NDArray[np.bool_], int]:
     """Reachability on the grid (z, γ, ρ): shape (Z, J, S)."""
     zz, gg, rr = np.meshgrid(z, gamma, rho, indexing="ij")
     pts = np.column_stack([centre[0] + (rr * np.cos(gg)).ravel(), centre[1] + (rr * np.sin(gg)).ravel(), zz.ravel()])
-    ok, ev = reachable_positions(machine, pts, ori, kinds)
+    ok, ev = reach(pts)
     return ok.reshape(zz.shape), ev
 
 
-def _slices(machine, ori, kinds, box, step, dgamma, refine, progress) -> WorkspaceResult:
+def _slices(reach: Reach, box, step, dgamma, refine, progress) -> WorkspaceResult:
     lo, hi = box
     if step is None:
         step = float(np.min(hi - lo)) / 60.0
@@ -342,13 +382,13 @@ def _slices(machine, ori, kinds, box, step, dgamma, refine, progress) -> Workspa
     nrc = max(2, math.ceil(rho_box / coarse) + 1)
     rc = np.linspace(0.0, rho_box, nrc)
     gc = gamma[:: max(1, min(4, n_gamma // 8))]
-    okc, ev = _ray_scan(machine, ori, kinds, centre, zc, gc, rc)
+    okc, ev = _ray_scan(reach, centre, zc, gc, rc)
     evaluations += ev
     if progress is not None:
         progress(0.1)
     if not okc.any():
         res = {"dz": step, "dgamma": dg, "drho": step}
-        return WorkspaceResult(0.0, math.nan, math.nan, "slices", ori, kinds, res, [], evaluations)
+        return WorkspaceResult(0.0, math.nan, math.nan, "slices", _NO_ORI, (), res, [], evaluations)
     dzc = (hi[2] - lo[2]) / nzc
     zi = np.flatnonzero(okc.any(axis=(1, 2)))
     z_lo = max(lo[2], zc[zi[0]] - 1.5 * dzc)
@@ -366,7 +406,7 @@ def _slices(machine, ori, kinds, box, step, dgamma, refine, progress) -> Workspa
     ok = np.zeros((nz, n_gamma, nr), dtype=bool)
     per = max(1, 1_500_000 // (n_gamma * nr))
     for start in range(0, nz, per):
-        part, ev = _ray_scan(machine, ori, kinds, centre, z[start : start + per], gamma, rho)
+        part, ev = _ray_scan(reach, centre, z[start : start + per], gamma, rho)
         ok[start : start + per] = part
         evaluations += ev
         if progress is not None:
@@ -382,7 +422,7 @@ def _slices(machine, ori, kinds, box, step, dgamma, refine, progress) -> Workspa
     for it in range(refine):
         mid = 0.5 * (a + b)
         pts = np.column_stack([centre[0] + mid * cos_g, centre[1] + mid * sin_g, z[iz]])
-        okm, ev = reachable_positions(machine, pts, ori, kinds)
+        okm, ev = reach(pts)
         evaluations += ev
         same = okm == inside_a
         a = np.where(same, mid, a)
@@ -422,4 +462,4 @@ def _slices(machine, ori, kinds, box, step, dgamma, refine, progress) -> Workspa
     z_min = float(z[hit[0]]) if hit.size else math.nan
     z_max = float(z[hit[-1]]) if hit.size else math.nan
     res = {"dz": dz, "dgamma": dg, "drho": drho}
-    return WorkspaceResult(volume, z_min, z_max, "slices", ori, kinds, res, slices, evaluations)
+    return WorkspaceResult(volume, z_min, z_max, "slices", _NO_ORI, (), res, slices, evaluations)
