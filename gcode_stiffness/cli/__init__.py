@@ -69,10 +69,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """Let option values start with a minus: ``--offset -150,0,700`` becomes ``--offset=-150,0,700``.
+
+    argparse takes ``-150,0,700`` for an option of its own (only plain negative numbers are exempt), so
+    comma lists of coordinates, the most common values of this tool, would need the ``=`` form otherwise.
+    """
+    out: list[str] = []
+    for token in argv:
+        if (
+            out
+            and len(token) > 1
+            and token[0] == "-"
+            and (token[1].isdigit() or token[1] == ".")
+            and out[-1].startswith("--")
+            and "=" not in out[-1]
+        ):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     logging.basicConfig(
         level=logging.WARNING if args.quiet else (logging.INFO if args.verbose else logging.WARNING),
         format="%(levelname)s: %(message)s",

@@ -1,19 +1,269 @@
-"""``gcode-stiffness analyse``: Stiffness and reachability at every step of an NC program.
+"""``gcode-stiffness analyse``: stiffness along the load and reachability at every step of an NC program.
 
-Not built yet (issue 5): the subcommand exists so ``--help`` is complete, and says so plainly when run.
+Prints the program summary (the paper's mean and range of the cutting stiffness, the weakest NC lines, the
+unreachable steps grouped into NC line ranges with the constraint they break). ``--csv``/``--parquet`` write
+the per-step table, ``--json`` the summary and violations, ``--html`` a self-contained report and ``--rerun``
+a timeline for the rerun viewer.
+
+Exit code 0 when every step is reachable, 1 when some step is not (the program fails the reachability
+check), 2 for bad input. Output files are written through a temporary file and renamed, so an interrupted
+run leaves no half-written file; existing outputs are replaced, inputs never.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import textwrap
 
-from gcode_stiffness.cli.common import not_yet
+from gcode_stiffness.cli.common import (
+    LOAD_HELP,
+    parse_load_spec,
+    parse_offset,
+    parse_positive,
+    write_atomic,
+)
+from gcode_stiffness.errors import NotYetImplementedError, UsageError
+from gcode_stiffness.evaluate import Evaluation
+from gcode_stiffness.machine.spec import load_machine
+from gcode_stiffness.machine.stiffness import MODELS
+from gcode_stiffness.pipeline import ProgramRun, analyse_program, reader_options
+
+EXAMPLES = """\
+examples:
+  gcode-stiffness analyse samples/case-study/planar-path.nc --machine samples/machines/ingersoll-nist.toml \\
+      --offset 0,0,700
+  gcode-stiffness analyse samples/case-study/planar-path.nc --machine samples/machines/ingersoll-nist.toml \\
+      --offset -150,150,700,30 --load cutting --force 500 --csv steps.csv --json summary.json
+"""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "analyse",
-        help="Stiffness and reachability at every step of an NC program",
-        description="Stiffness and reachability at every step of an NC program.",
+        aliases=["analyze"],
+        help="stiffness and reachability at every step of an NC program",
+        description=textwrap.dedent(
+            """\
+            Interpolate an NC program, place it on the machine and compute, at every step, the stiffness at the
+            tool tip along the load [N/mm] (tangential to the feed by default, as Clinton et al. 1996, section 6)
+            and the reachability constraints (Masory & Wang 1994). Rapids are checked for reachability but are
+            not counted in the cutting statistics. Exit 1 when a step is unreachable."""
+        ),
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.set_defaults(run=not_yet("analyse", 5))
+    parser.add_argument("program", metavar="PROGRAM", help="NC program file")
+    parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")
+    parser.add_argument(
+        "--offset",
+        metavar="X,Y,Z[,C]",
+        help="placement: the program's work zero in the machine frame [mm] and its rotation about the spindle "
+        "axis [deg]; overrides G54",
+    )
+    parser.add_argument("--load", default="tangential", metavar="MODE", help=LOAD_HELP)
+    parser.add_argument("--force", metavar="N", help="cutting force for the deflection column and summary [N]")
+    parser.add_argument("--model", choices=MODELS, default="truss", help="stiffness model (default truss)")
+    parser.add_argument("--step", default="1.0", metavar="MM", help="largest step along the path [mm] (1)")
+    parser.add_argument("--chord-tol", default="0.01", metavar="MM", help="largest arc chord error [mm] (0.01)")
+    parser.add_argument("--tools", metavar="FILE", help="tool table (LinuxCNC .tbl or CSV) for G43 H")
+    parser.add_argument("--offsets", metavar="FILE", help="work offsets (TOML [work_offsets] or LinuxCNC .var)")
+    parser.add_argument("--all-pairs", action="store_true", help="check all 15 strut pairs for interference")
+    parser.add_argument("--format", choices=("table", "json"), default="table", help="summary format on stdout")
+    parser.add_argument("--csv", metavar="FILE", help="write the per-step table as CSV")
+    parser.add_argument("--parquet", metavar="FILE", help="write the per-step table as Parquet")
+    parser.add_argument("--json", metavar="FILE", help="write the summary and violations as JSON")
+    parser.add_argument("--html", metavar="FILE", help="write a self-contained HTML report")
+    parser.add_argument("--rerun", metavar="FILE.rrd", help="write a rerun recording")
+    parser.add_argument("--spawn", action="store_true", help="open the rerun viewer on the recording")
+    parser.set_defaults(run=run)
+
+
+def _inputs(args: argparse.Namespace) -> list[str]:
+    return [p for p in (args.program, args.machine, args.tools, args.offsets) if p]
+
+
+def summary_dict(run: ProgramRun) -> dict:
+    """The summary as plain data (``--json`` and ``--format json``)."""
+    ev = run.evaluation
+    assert ev is not None
+    s = ev.summary
+
+    def num(v: float) -> float | None:
+        return None if v is None or not math.isfinite(v) else float(v)
+
+    return {
+        "program": run.path,
+        "machine": ev.machine_name,
+        "model": ev.model,
+        "load": ev.load.describe(),
+        "force_N": ev.force_N,
+        "placement": {
+            "x": ev.placement.x,
+            "y": ev.placement.y,
+            "z": ev.placement.z,
+            "c_deg": math.degrees(ev.placement.c),
+        },
+        "reachable": s.reachable,
+        "steps": s.steps,
+        "cutting_steps": s.cutting_steps,
+        "unreachable_steps": s.unreachable_steps,
+        "machining_time_s": num(s.machining_time_s),
+        "cutting_stiffness_N_per_mm": {
+            "min": num(s.k_min),
+            "mean": num(s.k_mean),
+            "max": num(s.k_max),
+            "range": num(s.k_range),
+            "std": num(s.k_std),
+        },
+        "weakest_direction_min_N_per_mm": num(s.weakest_k_min),
+        "max_deflection_um": num(s.max_deflection_um),
+        "weakest_lines": [{"line": ln, "k_N_per_mm": k} for ln, k in s.weakest_lines],
+        "violations": [
+            {
+                "kind": v.kind,
+                "first_line": v.first_line,
+                "last_line": v.last_line,
+                "steps": v.steps,
+                "worst_value": num(v.worst_value),
+                "limit": num(v.limit),
+                "unit": v.unit,
+                "detail": v.detail,
+            }
+            for v in s.violations
+        ],
+    }
+
+
+def summary_text(run: ProgramRun) -> str:
+    """The human-readable summary printed by ``analyse``."""
+    ev: Evaluation = run.evaluation  # type: ignore[assignment]
+    s = ev.summary
+    p = ev.placement
+    lines = [
+        f"program:   {run.path} ({len(run.moves)} moves, {s.steps:,} steps, {s.cutting_steps:,} cutting, "
+        f"{s.machining_time_s:.1f} s)",
+        f"machine:   {ev.machine_name}",
+        f"model:     {ev.model}; load {ev.load.describe()}; placement X{p.x:g} Y{p.y:g} Z{p.z:g} "
+        f"C{math.degrees(p.c):g}",
+    ]
+    if s.reachable:
+        lines.append(f"verdict:   REACHABLE: all {s.steps:,} steps are reachable")
+    else:
+        lines.append(f"verdict:   UNREACHABLE: {s.unreachable_steps:,} of {s.steps:,} steps cannot be reached")
+    if math.isfinite(s.k_mean):
+        lines.append(
+            f"cutting stiffness along the load [N/mm]: min {s.k_min:,.0f}  mean {s.k_mean:,.0f}  "
+            f"max {s.k_max:,.0f}  range {s.k_range:,.0f}  std {s.k_std:,.0f}"
+        )
+        lines.append(f"weakest-direction stiffness [N/mm]: min {s.weakest_k_min:,.0f}")
+        if ev.force_N is not None and math.isfinite(s.max_deflection_um):
+            lines.append(f"deflection along the load at {ev.force_N:g} N: max {s.max_deflection_um:.2f} µm")
+        weakest = ", ".join(f"{ln} ({k:,.0f})" for ln, k in s.weakest_lines[:5])
+        lines.append(f"weakest NC lines: {weakest}")
+    else:
+        lines.append("cutting stiffness: no reachable cutting steps")
+    if s.violations:
+        lines.append(f"violations ({len(s.violations)}):")
+        shown = s.violations[:50]
+        lines.extend(f"  {v.describe()}" for v in shown)
+        if len(s.violations) > len(shown):
+            lines.append(f"  ... and {len(s.violations) - len(shown)} more (see --json)")
+    else:
+        lines.append("violations: none")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    step = parse_positive("--step", args.step, "a length in mm")
+    chord_tol = parse_positive("--chord-tol", args.chord_tol, "a length in mm")
+    force = parse_positive("--force", args.force, "a force in N") if args.force is not None else None
+    load = parse_load_spec(args.load)
+    placement = parse_offset(args.offset) if args.offset else None
+    if args.spawn and not args.rerun:
+        raise UsageError("--spawn", "needs --rerun FILE.rrd")
+    inputs = _inputs(args)
+    for option in ("csv", "parquet", "json", "html", "rerun"):
+        target = getattr(args, option)
+        if target and any(_same(target, p) for p in inputs):
+            raise UsageError(f"--{option}", f"refusing to overwrite an input file: {target}")
+    machine = load_machine(args.machine)
+    options = reader_options(machine, offsets_file=args.offsets, tools_file=args.tools)
+    result = analyse_program(
+        args.program,
+        machine,
+        options,
+        placement=placement,
+        load=load,
+        model=args.model,
+        force_N=force,
+        step_mm=step,
+        chord_tol_mm=chord_tol,
+        all_pairs=args.all_pairs,
+    )
+    ev = result.evaluation
+    assert ev is not None
+    if args.csv:
+        frame = ev.to_frame()
+        write_atomic(args.csv, lambda h: frame.to_csv(h, index=False, float_format="%.10g", lineterminator="\n"))
+    if args.parquet:
+        _write_parquet(args.parquet, ev)
+    if args.json:
+        text = json.dumps(summary_dict(result), indent=2) + "\n"
+        write_atomic(args.json, lambda h: h.write(text))
+    if args.html:
+        _write_html(args.html, result, machine)
+    if args.rerun:
+        _write_rerun(args.rerun, result, machine, spawn=args.spawn)
+    if args.format == "json":
+        print(json.dumps(summary_dict(result), indent=2))
+    else:
+        print(summary_text(result), end="")
+    return 0 if ev.summary.reachable else 1
+
+
+def _same(a: str, b: str) -> bool:
+    from pathlib import Path
+
+    pa, pb = Path(a), Path(b)
+    try:
+        return pa.exists() and pb.exists() and pa.samefile(pb)
+    except OSError:
+        return False
+
+
+def _write_parquet(path: str, ev: Evaluation) -> None:
+    import os
+    import tempfile
+    from pathlib import Path
+
+    frame = ev.to_frame()
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path("."))
+    os.close(fd)
+    try:
+        try:
+            frame.to_parquet(tmp, index=False)
+        except ImportError as exc:
+            raise NotYetImplementedError(f"--parquet: needs pyarrow ({exc})") from None
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _write_html(path: str, run: ProgramRun, machine) -> None:
+    try:
+        from gcode_stiffness.output.html_report import write_html_report
+    except ImportError:
+        raise NotYetImplementedError("--html: HTML reports are not built yet (issue 7)") from None
+    write_html_report(path, evaluation=run.evaluation, machine=machine, program_run=run)
+
+
+def _write_rerun(path: str, run: ProgramRun, machine, spawn: bool) -> None:
+    try:
+        from gcode_stiffness.output.rerun_log import write_rerun
+    except ImportError:
+        raise NotYetImplementedError("--rerun: rerun recordings are not built yet (issue 7)") from None
+    write_rerun(path, run.evaluation, machine, spawn=spawn)

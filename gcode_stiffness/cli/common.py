@@ -128,3 +128,60 @@ def finite_or_nan(values: np.ndarray) -> np.ndarray:
     out = np.asarray(values, dtype=float).copy()
     out[~np.isfinite(out)] = np.nan
     return out
+
+
+LOAD_HELP = (
+    "load direction: tangential (feed direction, default), x, y, z, DX,DY,DZ (machine frame), "
+    "radial[:X,Y] (planar, toward a point, default the machine axis) or cutting[:FT,FR,FA] "
+    "(tangential/radial/axial force ratios, default 1,0.3,0.2)"
+)
+
+
+def parse_load_spec(text: str, option: str = "--load"):
+    """Parse a ``--load`` value into an :class:`~gcode_stiffness.evaluate.LoadSpec`.
+
+    Accepted: ``tangential``, ``x``, ``y``, ``z``, ``DX,DY,DZ``, ``radial``, ``radial:X,Y``, ``cutting``,
+    ``cutting:FT,FR,FA``.
+    """
+    from gcode_stiffness.evaluate import LoadSpec
+
+    key = text.strip().lower()
+    if key in ("tangential", "x", "y", "z", "radial", "cutting"):
+        return LoadSpec(key)  # type: ignore[arg-type]
+    if key.startswith("radial:"):
+        point = parse_floats(option, key[7:], (2,), "radial:X,Y")
+        return LoadSpec("radial", point=(point[0], point[1]))
+    if key.startswith("cutting:"):
+        ratios = parse_floats(option, key[8:], (3,), "cutting:FT,FR,FA")
+        if not any(ratios):
+            raise UsageError(option, "force ratios must not all be zero")
+        return LoadSpec("cutting", ratios=(ratios[0], ratios[1], ratios[2]))
+    try:
+        vector = parse_floats(option, text, (3,), "x")
+    except UsageError:
+        raise UsageError(
+            option, f"expected tangential, x, y, z, DX,DY,DZ, radial[:X,Y] or cutting[:FT,FR,FA], got {text!r}"
+        ) from None
+    if not any(vector):
+        raise UsageError(option, f"direction must not be zero, got {text!r}")
+    return LoadSpec("vector", vector=(vector[0], vector[1], vector[2]))
+
+
+def parse_offset(text: str, option: str = "--offset"):
+    """Parse ``X,Y,Z[,C]`` [mm, deg] into a :class:`~gcode_stiffness.evaluate.Placement`."""
+    from gcode_stiffness.evaluate import Placement
+    from gcode_stiffness.units import RAD_PER_DEG
+
+    v = parse_floats(option, text, (3, 4), "X,Y,Z or X,Y,Z,C")
+    return Placement(v[0], v[1], v[2], (v[3] if len(v) == 4 else 0.0) * RAD_PER_DEG)
+
+
+def parse_positive(option: str, text: str, what: str = "a positive number") -> float:
+    """A positive finite float from an option value."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise UsageError(option, f"expected {what}, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise UsageError(option, f"must be a positive number, got {text!r}")
+    return value

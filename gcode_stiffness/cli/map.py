@@ -1,19 +1,105 @@
-"""``gcode-stiffness map``: Stiffness map over a work plane (paper Figs. 8-9).
-
-Not built yet (issue 5): the subcommand exists so ``--help`` is complete, and says so plainly when run.
-"""
+"""``gcode-stiffness map``: stiffness over a work plane (Clinton et al. 1996, Figs. 8 and 9)."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import textwrap
 
-from gcode_stiffness.cli.common import not_yet
+import numpy as np
+import pandas as pd
+
+from gcode_stiffness.cli.common import (
+    add_output_option,
+    emit,
+    format_frame,
+    parse_floats,
+    parse_load_spec,
+    parse_positive,
+)
+from gcode_stiffness.errors import UsageError
+from gcode_stiffness.machine.spec import load_machine
+from gcode_stiffness.machine.stiffness import MODELS
+from gcode_stiffness.maps import stiffness_map
+from gcode_stiffness.units import RAD_PER_DEG
+
+EXAMPLES = """\
+examples:
+  # the paper's Fig. 8: planar load toward the axis, z = 1.2 m, 0.3 m x 0.3 m
+  gcode-stiffness map --machine samples/machines/ingersoll-nist.toml --z 1200 --load radial --format csv
+  # Fig. 9: z-direction stiffness, as a grid in JSON
+  gcode-stiffness map --machine samples/machines/ingersoll-nist.toml --z 1200 --load z --format json -o fig9.json
+"""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "map",
-        help="Stiffness map over a work plane (paper Figs. 8-9)",
-        description="Stiffness map over a work plane (paper Figs. 8-9).",
+        help="stiffness map over a work plane (paper Figs. 8-9)",
+        description=textwrap.dedent(
+            """\
+            Stiffness at the tool tip over a grid of positions at one height and orientation, with reachability.
+            CSV/table: one row per grid point (x, y, z, k, k_min, reachable, binding). JSON: the grid
+            (x, y, k[y][x], ...) as the HTML report draws it."""
+        ),
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.set_defaults(run=not_yet("map", 5))
+    parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")
+    parser.add_argument("--z", required=True, metavar="MM", help="height of the tool tip [mm]")
+    parser.add_argument(
+        "--extent",
+        default="-150,150,-150,150",
+        metavar="XMIN,XMAX,YMIN,YMAX",
+        help="grid bounds [mm] (default the paper's 0.3 m square)",
+    )
+    parser.add_argument("--spacing", default="5", metavar="MM", help="grid spacing [mm] (5)")
+    parser.add_argument("--load", default="radial", metavar="MODE", help="radial[:X,Y] (default), x, y, z or DX,DY,DZ")
+    parser.add_argument("--orientation", default="0,0,0", metavar="A,B,C", help="platform orientation [deg]")
+    parser.add_argument("--model", choices=MODELS, default="truss", help="stiffness model (default truss)")
+    parser.add_argument("--format", choices=("table", "csv", "json"), default="csv", help="output format (csv)")
+    add_output_option(parser)
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        z = float(args.z)
+    except ValueError:
+        raise UsageError("--z", f"expected a height in mm, got {args.z!r}") from None
+    if not np.isfinite(z):
+        raise UsageError("--z", "must be finite")
+    extent = parse_floats("--extent", args.extent, (4,), "XMIN,XMAX,YMIN,YMAX")
+    if not (extent[1] > extent[0] and extent[3] > extent[2]):
+        raise UsageError("--extent", "needs XMAX > XMIN and YMAX > YMIN")
+    spacing = parse_positive("--spacing", args.spacing, "a spacing in mm")
+    load = parse_load_spec(args.load)
+    if load.mode in ("tangential", "cutting"):
+        raise UsageError("--load", "a map has no feed direction: use radial, x, y, z or DX,DY,DZ")
+    orientation = tuple(v * RAD_PER_DEG for v in parse_floats("--orientation", args.orientation, (3,), "A,B,C"))
+    nx = int((extent[1] - extent[0]) / spacing) + 1
+    ny = int((extent[3] - extent[2]) / spacing) + 1
+    if nx * ny > 4_000_000:
+        raise UsageError("--spacing", f"{nx} x {ny} grid points is too many (at most 4,000,000)")
+    machine = load_machine(args.machine)
+    result = stiffness_map(
+        machine, z, extent=tuple(extent), spacing=spacing, load=load, model=args.model, orientation=orientation
+    )
+    if args.format == "json":
+        text = json.dumps(result.as_dict()) + "\n"
+    else:
+        gx, gy = np.meshgrid(result.x, result.y)
+        frame = pd.DataFrame(
+            {
+                "x": gx.ravel(),
+                "y": gy.ravel(),
+                "z": result.z,
+                "k": result.k.ravel(),
+                "k_min": result.k_min.ravel(),
+                "reachable": result.reachable.ravel(),
+                "binding": result.binding.ravel(),
+            }
+        )
+        text = format_frame(frame, args.format)
+    emit(text, args.output, force=args.force, inputs=[args.machine])
+    return 0
