@@ -1,17 +1,287 @@
-"""``gcode-stiffness workspace``: Workspace volume (Masory & Wang 1994).
+"""``gcode-stiffness workspace``: workspace volume and parameter studies (Masory & Wang 1994).
 
-Not built yet (issue 3): the subcommand exists so ``--help`` is complete, and says so plainly when run.
+Examples::
+
+    gcode-stiffness workspace --machine samples/machines/masory-normalized.toml
+    gcode-stiffness workspace --machine m.toml --orientation 10,10,10 --format json
+    gcode-stiffness workspace --machine m.toml --orientation-range -10:10,-10:10,0:0 --orientation-steps 3
+    gcode-stiffness workspace --machine m.toml --constraints paper --sweep joint_angle=20:60:5
+
+The volume is in the machine file's length unit cubed; angles on the command line are degrees.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import logging
+import math
+import time
 
-from gcode_stiffness.cli.common import not_yet
+import numpy as np
+import pandas as pd
+
+from gcode_stiffness.cli.common import add_format_option, add_output_option, emit, format_frame, parse_floats
+from gcode_stiffness.errors import UsageError
+from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
+from gcode_stiffness.machine.spec import load_machine
+from gcode_stiffness.machine.workspace import METHODS, PAPER_KINDS, WorkspaceResult, workspace_volume
+from gcode_stiffness.machine.workspace_sweep import (
+    DEFAULT_STROKE_CONSTANT,
+    SWEEP_KEYS,
+    sweep_values,
+    workspace_sweep,
+)
+
+log = logging.getLogger(__name__)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "workspace", help="Workspace volume (Masory & Wang 1994)", description="Workspace volume (Masory & Wang 1994)."
+        "workspace",
+        help="Workspace volume (Masory & Wang 1994)",
+        description=(
+            "Volume of the tool-tip positions reachable at a constant orientation (or at every orientation of "
+            "a set: the dexterous volume), by Masory & Wang's slices or by voxels, and parameter studies."
+        ),
+        epilog=(
+            f"constraint kinds: {', '.join(CONSTRAINT_KINDS)} ('paper' = all but singularity). "
+            f"sweep keys: {'; '.join(f'{k}: {v}' for k, v in SWEEP_KEYS.items())}."
+        ),
     )
-    parser.set_defaults(run=not_yet("workspace", 3))
+    parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")
+    parser.add_argument(
+        "--orientation",
+        action="append",
+        metavar="A,B,C",
+        help="orientation [deg]; repeat for a dexterous volume over several (default 0,0,0)",
+    )
+    parser.add_argument(
+        "--orientation-range",
+        metavar="A0:A1,B0:B1,C0:C1",
+        help="dexterous volume over a grid of orientations [deg] (see --orientation-steps)",
+    )
+    parser.add_argument(
+        "--orientation-steps",
+        type=int,
+        default=3,
+        metavar="K",
+        help="samples per axis of --orientation-range (default 3; an axis with A0 = A1 has one)",
+    )
+    parser.add_argument("--method", choices=METHODS, default="slices", help="slices (the paper's) or voxels")
+    parser.add_argument(
+        "--resolution",
+        type=float,
+        metavar="MM",
+        help="slices: slice thickness and radial step; voxels: cell edge [machine length unit] (default: automatic)",
+    )
+    parser.add_argument(
+        "--angle-step", type=float, default=2.0, metavar="DEG", help="slices: polar angle step [deg] (default 2)"
+    )
+    parser.add_argument(
+        "--constraints",
+        default="all",
+        metavar="KINDS",
+        help="comma-separated constraint kinds, 'all' (default) or 'paper' (Masory & Wang's: no singularity)",
+    )
+    parser.add_argument("--sweep", metavar="KEY=START:STOP:STEP", help="parameter study: volume per value of KEY")
+    parser.add_argument(
+        "--stroke-constant",
+        type=float,
+        default=DEFAULT_STROKE_CONSTANT,
+        metavar="C",
+        help=f"sweep stroke: Lmin = S + C, Lmax = 2S + C (default {DEFAULT_STROKE_CONSTANT})",
+    )
+    add_format_option(parser)
+    add_output_option(parser)
+    parser.set_defaults(run=run)
+
+
+# ------------------------------------------------------------------------------------------ option parsing
+
+
+def parse_kinds(text: str) -> tuple[str, ...]:
+    """``--constraints``: ``all``, ``paper`` or a comma-separated list of kinds."""
+    text = text.strip()
+    if text == "all":
+        return CONSTRAINT_KINDS
+    if text == "paper":
+        return PAPER_KINDS
+    kinds = tuple(k.strip() for k in text.split(",") if k.strip())
+    if not kinds:
+        raise UsageError("--constraints", "expected 'all', 'paper' or a list of constraint kinds")
+    for k in kinds:
+        if k not in CONSTRAINT_KINDS:
+            raise UsageError("--constraints", f"unknown kind {k!r} (known: {', '.join(CONSTRAINT_KINDS)})")
+    return kinds
+
+
+def parse_orientations(args: argparse.Namespace) -> np.ndarray:
+    """The orientation set [rad], shape (K, 3), from ``--orientation`` and ``--orientation-range``."""
+    rows: list[list[float]] = []
+    for text in args.orientation or []:
+        rows.append(parse_floats("--orientation", text, (3,), "A,B,C in degrees"))
+    if args.orientation_range is not None:
+        if args.orientation_steps < 1:
+            raise UsageError("--orientation-steps", f"must be at least 1, got {args.orientation_steps}")
+        parts = args.orientation_range.split(",")
+        if len(parts) != 3:
+            raise UsageError("--orientation-range", f"expected A0:A1,B0:B1,C0:C1, got {args.orientation_range!r}")
+        axes = []
+        for part in parts:
+            ends = parse_floats("--orientation-range", part.replace(":", ","), (1, 2), "A0:A1,B0:B1,C0:C1")
+            a0, a1 = (ends[0], ends[0]) if len(ends) == 1 else ends
+            axes.append(np.array([a0]) if a0 == a1 else np.linspace(a0, a1, args.orientation_steps))
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        rows.extend(grid.tolist())
+    if not rows:
+        rows = [[0.0, 0.0, 0.0]]
+    return np.radians(np.array(rows, dtype=float))
+
+
+def parse_sweep(text: str) -> tuple[str, np.ndarray]:
+    """``--sweep KEY=START:STOP:STEP`` → (key, values)."""
+    key, sep, rng = text.partition("=")
+    key = key.strip()
+    if not sep:
+        raise UsageError("--sweep", f"expected KEY=START:STOP:STEP, got {text!r}")
+    if key not in SWEEP_KEYS:
+        raise UsageError("--sweep", f"unknown key {key!r} (known: {', '.join(SWEEP_KEYS)})")
+    start, stop, step = parse_floats("--sweep", rng.replace(":", ","), (3,), "KEY=START:STOP:STEP")
+    try:
+        return key, sweep_values(start, stop, step)
+    except ValueError as exc:
+        raise UsageError("--sweep", str(exc)) from None
+
+
+# ------------------------------------------------------------------------------------------------- output
+
+
+def _num(v: float) -> float | None:
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def _resolution_text(res: WorkspaceResult) -> str:
+    parts = []
+    for key, val in res.resolution.items():
+        parts.append(f"{key}={math.degrees(val):.4g} deg" if key == "dgamma" else f"{key}={val:.4g}")
+    return ", ".join(parts)
+
+
+def result_json(res: WorkspaceResult, machine_path: str, seconds: float) -> dict:
+    """The JSON document of one volume: summary and, for slices, each slice's boundary points."""
+    return {
+        "machine": machine_path,
+        "method": res.method,
+        "orientations_deg": np.degrees(res.orientations).tolist(),
+        "constraints": list(res.kinds),
+        "volume": _num(res.volume),
+        "z_min": _num(res.z_min),
+        "z_max": _num(res.z_max),
+        "resolution": {k: (math.degrees(v) if k == "dgamma" else v) for k, v in res.resolution.items()},
+        "evaluations": res.evaluations,
+        "seconds": round(seconds, 3),
+        "slices": [
+            {
+                "z": s.z,
+                "area": s.area,
+                "centre": list(s.centre),
+                "boundary": np.round(s.boundary_points(), 9).tolist(),
+            }
+            for s in res.slices
+        ],
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    kinds = parse_kinds(args.constraints)
+    orientations = parse_orientations(args)
+    if args.resolution is not None and not (math.isfinite(args.resolution) and args.resolution > 0):
+        raise UsageError("--resolution", f"must be a positive length, got {args.resolution:g}")
+    if not (math.isfinite(args.angle_step) and 0 < args.angle_step <= 45):
+        raise UsageError("--angle-step", f"must be in (0, 45] degrees, got {args.angle_step:g}")
+    if not math.isfinite(args.stroke_constant):
+        raise UsageError("--stroke-constant", f"must be finite, got {args.stroke_constant:g}")
+    sweep = parse_sweep(args.sweep) if args.sweep is not None else None
+    machine = load_machine(args.machine)
+    dgamma = math.radians(args.angle_step)
+    t0 = time.perf_counter()
+
+    if sweep is None:
+        res = workspace_volume(
+            machine, orientations, method=args.method, resolution=args.resolution, dgamma=dgamma, kinds=kinds
+        )
+        seconds = time.perf_counter() - t0
+        if args.format == "json":
+            text = json.dumps(result_json(res, args.machine, seconds), indent=2) + "\n"
+        else:
+            summary = {
+                "machine": args.machine,
+                "method": res.method,
+                "orientations": len(res.orientations),
+                "constraints": ",".join(res.kinds),
+                "volume": res.volume,
+                "z_min": res.z_min,
+                "z_max": res.z_max,
+                "resolution": _resolution_text(res),
+                "evaluations": res.evaluations,
+                "seconds": round(seconds, 3),
+            }
+            if args.format == "csv":
+                text = format_frame(pd.DataFrame([summary]), "csv")
+            else:
+                frame = pd.DataFrame({"quantity": list(summary), "value": [str(_fmt(v)) for v in summary.values()]})
+                text = format_frame(frame, "table")
+        emit(text, args.output, args.force, inputs=[args.machine])
+        return 0
+
+    key, values = sweep
+    rows = workspace_sweep(
+        machine,
+        key,
+        values,
+        orientations,
+        method=args.method,
+        resolution=args.resolution,
+        dgamma=dgamma,
+        kinds=kinds,
+        stroke_constant=args.stroke_constant,
+    )
+    frame = pd.DataFrame(
+        {
+            key: [r.value for r in rows],
+            "volume": [r.result.volume for r in rows],
+            "z_min": [r.result.z_min for r in rows],
+            "z_max": [r.result.z_max for r in rows],
+            "evaluations": [r.result.evaluations for r in rows],
+        }
+    )
+    if args.format == "json":
+        doc = {
+            "machine": args.machine,
+            "sweep": key,
+            "method": args.method,
+            "orientations_deg": np.degrees(orientations).tolist(),
+            "constraints": list(kinds),
+            "rows": [
+                {
+                    key: r.value,
+                    "volume": _num(r.result.volume),
+                    "z_min": _num(r.result.z_min),
+                    "z_max": _num(r.result.z_max),
+                    "evaluations": r.result.evaluations,
+                }
+                for r in rows
+            ],
+        }
+        text = json.dumps(doc, indent=2) + "\n"
+    else:
+        text = format_frame(frame, args.format)
+    emit(text, args.output, args.force, inputs=[args.machine])
+    return 0
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return v

@@ -159,9 +159,10 @@ def workspace_sweep(
     list of SweepRow
     """
     vals = np.atleast_1d(np.asarray(values, dtype=float))
+    # build (and so validate) every variant before the first volume is computed
+    variants = [machine_variant(machine, key, float(v), stroke_constant=stroke_constant) for v in vals]
     rows = []
-    for i, v in enumerate(vals):
-        variant = machine_variant(machine, key, float(v), stroke_constant=stroke_constant)
+    for i, (v, variant) in enumerate(zip(vals, variants, strict=True)):
         res = workspace_volume(variant, orientations, method=method, resolution=resolution, dgamma=dgamma, kinds=kinds)
         rows.append(SweepRow(key, float(v), res))
         if progress is not None:
