@@ -352,20 +352,22 @@ def interpolate(
 
     t_before = t_start + np.cumsum(moves.duration) - moves.duration
     t = t_before[move_of_step] + s * moves.duration[move_of_step]
-    return Toolpath(
-        poses=poses,
-        in_machine_frame=moves.in_machine_frame[move_of_step],
-        line=moves.line[move_of_step],
-        motion=moves.motion[move_of_step],
-        cutting=moves.cutting[move_of_step],
-        feed=moves.feed[move_of_step],
-        t=t,
-        tangent=tangent,
-        tool_length=moves.tool_length[move_of_step],
-        tool=moves.tool[move_of_step],
-        move_index=move_of_step + move_index_start,
-        source=moves.source,
-    )
+    columns = {
+        "poses": poses,
+        "in_machine_frame": moves.in_machine_frame[move_of_step],
+        "line": moves.line[move_of_step],
+        "motion": moves.motion[move_of_step],
+        "cutting": moves.cutting[move_of_step],
+        "feed": moves.feed[move_of_step],
+        "t": t,
+        "tangent": tangent,
+        "tool_length": moves.tool_length[move_of_step],
+        "tool": moves.tool[move_of_step],
+        "move_index": move_of_step + move_index_start,
+    }
+    for arr in columns.values():
+        arr.setflags(write=False)  # read-only like MoveTable's columns
+    return Toolpath(source=moves.source, **columns)
 
 
 def iter_interpolate(
