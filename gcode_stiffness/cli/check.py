@@ -1,19 +1,194 @@
-"""``gcode-stiffness check``: Gate NC programs on stiffness and reachability (CI).
+"""``gcode-stiffness check``: gate NC programs on reachability, constraint margins and stiffness (CI).
 
-Not built yet (issue 8): the subcommand exists so ``--help`` is complete, and says so plainly when run.
+The verdict rules are in :mod:`gcode_stiffness.checks`; thresholds come from the options, else from the
+project configuration (:mod:`gcode_stiffness.config`), else none (reachability only).
+
+Exit codes: 0 every program passes; 1 a program fails; 2 a program cannot be read (reported as an error
+for that program; the others are still checked), or a bad machine file, configuration or option.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import sys
+import textwrap
 
-from gcode_stiffness.cli.common import not_yet
+from gcode_stiffness.cli.common import add_output_option, emit, parse_floats, write_atomic
+from gcode_stiffness.errors import UsageError
+
+EXAMPLES = """\
+examples:
+  gcode-stiffness check samples/case-study/planar-path.nc --machine samples/machines/ingersoll-nist.toml \\
+      --offset 0,0,700 --min-stiffness 45000
+  gcode-stiffness check parts/*.nc --machine m.toml --min-margin 0.1 --min-margin singularity=0.2 \\
+      --junit check.xml --github
+  gcode-stiffness check part.nc            # machine and thresholds from [tool.gcode-stiffness] in pyproject.toml
+
+exit codes: 0 all pass, 1 a program fails a check, 2 a program cannot be read or bad input/usage
+"""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "check",
-        help="Gate NC programs on stiffness and reachability (CI)",
-        description="Gate NC programs on stiffness and reachability (CI).",
+        help="gate NC programs on reachability, margins and stiffness (CI)",
+        description=textwrap.dedent(
+            """\
+            Evaluate each NC program on the machine and judge it. A program fails when a step is unreachable
+            (any constraint margin < 0, or a singular pose), when a constraint margin is below --min-margin, or
+            when a reachable cutting (feed-rate) step has a stiffness along the load below --min-stiffness.
+            Violations are reported as runs of consecutive steps with their NC lines, worst value and limit.
+            Options override the project configuration: [tool.gcode-stiffness] in pyproject.toml or a
+            gcode-stiffness.toml, found by walking up from the current directory."""
+        ),
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.set_defaults(run=not_yet("check", 8))
+    parser.add_argument("programs", nargs="+", metavar="PROGRAM", help="NC program files")
+    parser.add_argument("--machine", metavar="FILE", help="machine file (TOML); or 'machine' in the configuration")
+    parser.add_argument(
+        "--min-stiffness", metavar="N_PER_MM", help="least stiffness along the load at cutting steps [N/mm]"
+    )
+    parser.add_argument(
+        "--min-margin",
+        action="append",
+        metavar="M|KIND=M",
+        help="least constraint margin (0 at a limit, ~1 far inside), for every kind or one kind; repeatable",
+    )
+    parser.add_argument("--offset", metavar="X,Y,Z[,C]", help="work zero in the machine frame [mm, deg] (default G54)")
+    parser.add_argument(
+        "--load",
+        metavar="MODE",
+        help="load direction: tangential (default), x, y, z, DX,DY,DZ, radial[:X,Y] or cutting[:FT,FR,FA]",
+    )
+    parser.add_argument("--model", choices=("truss", "rigid"), help="stiffness model (default truss)")
+    parser.add_argument("--step", metavar="MM", help="largest interpolation step [mm] (default 1)")
+    parser.add_argument("--offsets", metavar="FILE", help="work offsets (TOML [work_offsets] or LinuxCNC .var)")
+    parser.add_argument("--tools", metavar="FILE", help="tool table (LinuxCNC .tbl or CSV) for G43 H")
+    config = parser.add_mutually_exclusive_group()
+    config.add_argument("--config", metavar="FILE", help="configuration file (default: found from the cwd)")
+    config.add_argument("--no-config", action="store_true", help="ignore configuration files")
+    parser.add_argument("--format", choices=("text", "json"), default="text", help="report format (default text)")
+    add_output_option(parser)
+    parser.add_argument("--junit", metavar="FILE", help="also write a JUnit XML report (one testcase per program)")
+    parser.add_argument(
+        "--github", action="store_true", help="also print GitHub Actions annotations (::error file=...,line=...::)"
+    )
+    parser.set_defaults(run=run)
+
+
+def _positive(option: str, text: str) -> float:
+    value = parse_floats(option, text, (1,), "a positive number")[0]
+    if not value > 0:
+        raise UsageError(option, f"must be positive, got {text!r}")
+    return value
+
+
+def _margins(texts: list[str], base: dict[str, float]) -> dict[str, float]:
+    from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
+
+    margins = dict(base)
+    for text in texts:
+        kind, sep, value = text.partition("=")
+        kinds = [kind.strip()] if sep else list(CONSTRAINT_KINDS)
+        number = value if sep else text
+        if sep and kinds[0] not in CONSTRAINT_KINDS:
+            raise UsageError(
+                "--min-margin", f"unknown constraint kind {kinds[0]!r} (known: {', '.join(CONSTRAINT_KINDS)})"
+            )
+        m = parse_floats("--min-margin", number, (1,), "M or KIND=M")[0]
+        if not 0 <= m <= 1:
+            raise UsageError("--min-margin", f"must be between 0 and 1, got {text!r}")
+        if not sep:
+            margins = {}
+        for k in kinds:
+            margins[k] = m
+    return margins
+
+
+def settings_from_args(args: argparse.Namespace):
+    """Merge options over the configuration: ``(machine_path, thresholds, evaluation kwargs, reader files, config)``."""
+    from gcode_stiffness.checks import Thresholds, parse_load
+    from gcode_stiffness.config import CheckConfig, discover_config, load_config
+    from gcode_stiffness.evaluate import Placement
+    from gcode_stiffness.units import RAD_PER_DEG
+
+    if args.no_config:
+        cfg = CheckConfig()
+    elif args.config:
+        cfg = load_config(args.config)
+    else:
+        cfg = discover_config()
+
+    machine = args.machine or cfg.machine
+    if machine is None:
+        raise UsageError("--machine", "required (or set 'machine' in [tool.gcode-stiffness] / gcode-stiffness.toml)")
+    min_stiffness = _positive("--min-stiffness", args.min_stiffness) if args.min_stiffness else cfg.min_stiffness
+    margins = _margins(args.min_margin or [], cfg.min_margin)
+    thresholds = Thresholds(min_stiffness, margins)
+
+    placement = None
+    offset = parse_floats("--offset", args.offset, (3, 4), "X,Y,Z or X,Y,Z,C") if args.offset else cfg.offset
+    if offset is not None:
+        c = offset[3] if len(offset) == 4 else 0.0
+        placement = Placement(offset[0], offset[1], offset[2], c * RAD_PER_DEG)
+    load_text = args.load or cfg.load or "tangential"
+    try:
+        load = parse_load(load_text)
+    except ValueError as exc:
+        raise UsageError("--load", str(exc)) from None
+    step = _positive("--step", args.step) if args.step else (cfg.step_mm or 1.0)
+    model = args.model or cfg.model or "truss"
+    evaluation = {"placement": placement, "load": load, "model": model, "step_mm": step}
+    files = {"offsets_file": args.offsets or cfg.offsets_file, "tools_file": args.tools or cfg.tools_file}
+    return machine, thresholds, evaluation, files, cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcode_stiffness import checks, pipeline
+    from gcode_stiffness.machine.spec import load_machine
+
+    if args.github and args.format == "json" and args.output in (None, "-"):
+        raise UsageError("--github", "annotations and the JSON report would share standard output; use -o FILE")
+    machine_path, thresholds, evaluation, files, cfg = settings_from_args(args)
+    machine = load_machine(machine_path)
+    options = pipeline.reader_options(machine, **files)
+    settings = {
+        "machine_file": machine_path,
+        "config": cfg.source,
+        "load": evaluation["load"].describe(),
+        "model": evaluation["model"],
+        "step_mm": evaluation["step_mm"],
+        "offset": None if evaluation["placement"] is None else _placement_text(evaluation["placement"]),
+    }
+
+    def progress(i: int, n: int, path: str) -> None:
+        if getattr(args, "verbose", False):
+            sys.stderr.write(f"[{i + 1}/{n}] {path}\n")
+
+    report = checks.check_programs(
+        args.programs, machine, thresholds, options, progress=progress, settings=settings, **evaluation
+    )
+    inputs = [*args.programs, machine_path]
+    if args.junit:
+        text = checks.render_junit(report)
+        write_atomic(args.junit, lambda h: h.write(text), force=True, inputs=inputs)
+    if args.github:
+        lines = checks.github_annotations(report)
+        if lines:
+            sys.stdout.write("\n".join(lines) + "\n")
+            sys.stdout.flush()
+    if args.format == "json":
+        body = json.dumps(checks.report_dict(report), indent=2) + "\n"
+    else:
+        body = checks.render_text(report, quiet=getattr(args, "quiet", False))
+    if body:
+        emit(body, args.output, force=args.force, inputs=inputs)
+    return checks.exit_code(report)
+
+
+def _placement_text(p) -> str:
+    import math
+
+    return f"{p.x:g},{p.y:g},{p.z:g},{math.degrees(p.c):g}"
