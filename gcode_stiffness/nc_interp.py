@@ -185,6 +185,7 @@ class Interpreter:
         self.spindle = 0.0
         self.comp = 400
         self.cycle: dict[str, float] = {}
+        self.cycle_il: float | None = None
         self.m = [self.wcs[0][k] for k in range(6)]  # program position 0 in G54
         self.p = [0.0] * 6
         self._sync_p()
@@ -989,7 +990,7 @@ class Interpreter:
             g0 in (40, 100)
             or 640 in gcodes
             or 98 in m_set
-            or (moving and effective in (20, 30, 820, 830, 860, 880, 890, 730))
+            or (moving and effective in (20, 30, 820, 840, 860, 880, 890))
         ):
             raise self.err(col["P"], "P word with no G code that uses it")
         if "Q" in v and not ((moving and effective in (730, 830)) or 61 in m_set):
@@ -1086,6 +1087,8 @@ class Interpreter:
             self._nonmodal(g0, v, col)
         # 20: motion
         if motion_code is not None:
+            if motion_code not in CYCLES:
+                self.cycle_il = None
             if motion_code == 800:
                 self.cycle = {}
             self.motion = motion_code
@@ -1417,7 +1420,7 @@ class Interpreter:
                 raise self.err(1, f"Q word missing with {_gname(code)}")
             if cyc["Q"] <= 0:
                 raise self.err(col.get("Q", 1), "Negative or zero Q value used")
-        if code in (820, 860, 880, 890):
+        if code in (820, 860, 880, 890):  # G84's P (dwell at the bottom) is optional
             if "P" not in cyc:
                 raise self.err(1, f"Dwell time P word missing with {_gname(code)}")
             if cyc["P"] < 0:
@@ -1433,7 +1436,11 @@ class Interpreter:
                 raise self.err(col["L"], "L word must be a positive integer in a canned cycle")
             reps = int(v["L"])
         self._spend(reps)
-        old = self.p[n_i]
+        # LinuxCNC's "initial level" (cycle_il): the normal-axis position when this run of cycle blocks began;
+        # R in G91 is relative to it and G98 retracts to it (interp_cycles.cc, convert_cycle_xy).
+        if self.cycle_il is None:
+            self.cycle_il = self.p[n_i]
+        old = self.cycle_il
         p = self.p
         if self.incremental:
             r = cyc["R"] * u + old
@@ -1467,6 +1474,7 @@ class Interpreter:
         if old < r:
             leg(p[f_i], p[s_i], r, False)
             old = r
+
         q = cyc.get("Q", 0.0) * u
         dwell_s = cyc.get("P", 0.0)
         for _ in range(reps):
@@ -1492,14 +1500,20 @@ class Interpreter:
                     depth -= q
                 leg(a, b, bottom, True)
                 leg(a, b, clear, False)
-            elif code in (840, 850, 890):
+            elif code == 840:
                 leg(a, b, bottom, True)
-                if code == 890:
+                self.message("G84: spindle reversed at the bottom of the tap")
+                if dwell_s:
                     dwell(dwell_s)
-                if code == 840:
-                    self.message("G84: spindle reversed at the bottom of the tap")
+                leg(a, b, clear, True)
+            elif code == 850:
+                leg(a, b, bottom, True)
                 leg(a, b, r, True)
                 leg(a, b, clear, False)
+            elif code == 890:
+                leg(a, b, bottom, True)
+                dwell(dwell_s)
+                leg(a, b, clear, True)
             elif code in (860, 880):
                 leg(a, b, bottom, True)
                 dwell(dwell_s)
@@ -1510,7 +1524,7 @@ class Interpreter:
                 oi = cyc["IJK"[f_i]] * u
                 oj = cyc["IJK"[s_i]] * u
                 k = cyc["IJK"[n_i]] * u
-                k = k + r if self.incremental else k
+                k = k + bottom if self.incremental else k
                 leg(a + oi, b + oj, r, False)
                 leg(a + oi, b + oj, bottom, False)
                 leg(a, b, bottom, False)
