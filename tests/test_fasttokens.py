@@ -81,7 +81,8 @@ def test_known_lines(text, words, comments, block_delete, percent):
 @pytest.mark.parametrize(
     "text",
     ["#1=2", "G1 X#1", "X[1+2]", "o100 sub", "O1000", "Z+2.1", "X1e-3", "G1.25", "X1.2.3", "G1 N10", "G1 X1 2",
-     "M-3", "G.5", "G90G20M03S2000", "G0 X1 G1", "F1 f2", "(x) T1 T2", "L1.", "X-", "G1 (open", "G1 (a (b))", "@1 ^90", "G1\fX1", "é G1", "% (x)"],
+     "M-3", "G.5", "G90G20M03S2000", "G0 X1 G1", "F1 f2", "(x) T1 T2", "L1.", "X-", "G1 (open", "G1 (a (b))",
+     "@1 ^90", "G1\fX1", "é G1", "% (x)"],
 )  # fmt: skip
 def test_left_to_strict(text):
     assert tokenize_line_fast(text, 1) is None
