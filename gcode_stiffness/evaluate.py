@@ -51,7 +51,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from gcode_stiffness.frames import rotation_matrix
+from gcode_stiffness.frames import angles_from_rotation, rotation_matrix
 from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS, evaluate_constraints
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model, tip_stiffness
@@ -108,7 +108,22 @@ class Placement:
         """The tool path's poses in the machine frame, shape (N, 6) [mm, rad]."""
         if not len(toolpath):
             return np.zeros((0, 6))
-        poses = toolpath.poses_in_machine(self.transform())
+        poses = np.array(toolpath.poses, dtype=float)
+        rows = ~toolpath.in_machine_frame
+        if self.c == 0.0:
+            poses[rows, :3] += (self.x, self.y, self.z)
+        else:
+            cos_c, sin_c = math.cos(self.c), math.sin(self.c)
+            x, y = poses[rows, 0].copy(), poses[rows, 1]
+            poses[rows, 0] = cos_c * x - sin_c * y + self.x
+            poses[rows, 1] = sin_c * x + cos_c * y + self.y
+            poses[rows, 2] += self.z
+            # orientation Rz(c)·R(a, b, c0): with a = b = 0 the yaws simply add; otherwise compose
+            tilted = rows & ((poses[:, 3] != 0) | (poses[:, 4] != 0))
+            poses[rows & ~tilted, 5] += self.c
+            if tilted.any():
+                r = rotation_matrix(poses[tilted, 3], poses[tilted, 4], poses[tilted, 5])
+                poses[tilted, 3:] = angles_from_rotation(np.matmul(rotation_matrix(0.0, 0.0, self.c), r))
         if any(self.angle_offsets):
             poses[~toolpath.in_machine_frame, 3:] += np.asarray(self.angle_offsets)
         return poses
@@ -376,9 +391,15 @@ def evaluate(
     k_min = np.full(n, np.nan)
     lengths = np.full((n, 6), np.nan)
     valid = np.zeros(n, dtype=bool)
-    constraint_cols: dict[str, list[np.ndarray]] = {}
-    margins: dict[str, list[np.ndarray]] = {k: [] for k in CONSTRAINT_KINDS}
-    values: dict[str, list[np.ndarray]] = {}
+    margins = np.full((len(CONSTRAINT_KINDS), n), np.nan)
+    columns = {
+        name: np.full(n, np.nan)
+        for name in ("theta_base_max_deg", "theta_platform_max_deg", "min_strut_distance_mm", "condition_number")
+    }
+    # The raw constraint values are kept only at steps that break a constraint (for the violation report):
+    # a million-step program needs its margins, not 25 values per step.
+    bad_steps: list[np.ndarray] = []
+    bad_values: dict[str, list[np.ndarray]] = {}
     for start in range(0, n, EVAL_CHUNK):
         sl = slice(start, min(start + EVAL_CHUNK, n))
         ts = tip_stiffness(machine, poses[sl], model, tool_length=tl[sl])
@@ -387,23 +408,41 @@ def evaluate(
         lengths[sl] = ts.lengths
         valid[sl] = ts.valid
         cr = evaluate_constraints(machine, poses[sl], all_pairs=all_pairs)
-        for key, col in cr.to_columns().items():
-            constraint_cols.setdefault(key, []).append(np.asarray(col))
-        for key in CONSTRAINT_KINDS:
-            margins[key].append(cr.margins[key])
-        for key, v in cr.values.items():
-            values.setdefault(key, []).append(v)
-    columns = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in constraint_cols.items()}
-    if n == 0:
-        columns = {"reachable": np.zeros(0, dtype=bool), "binding": np.zeros(0, dtype=str)}
-    merged_margins = {k: np.concatenate(v) if v else np.zeros(0) for k, v in margins.items()}
-    merged_values = {k: np.concatenate(v) for k, v in values.items()}
-    reachable = columns["reachable"].astype(bool) & valid
-    binding = np.where(valid | ~columns["reachable"].astype(bool), columns["binding"], "stiffness").astype(str)
+        for i, kind in enumerate(CONSTRAINT_KINDS):
+            margins[i, sl] = cr.margins[kind]
+        v = cr.values
+        with np.errstate(invalid="ignore"):
+            columns["theta_base_max_deg"][sl] = np.degrees(np.max(v["theta_base"], axis=1))
+            columns["theta_platform_max_deg"][sl] = np.degrees(np.max(v["theta_platform"], axis=1))
+            if v["strut_distance"].shape[1]:
+                columns["min_strut_distance_mm"][sl] = np.min(v["strut_distance"], axis=1)
+            columns["condition_number"][sl] = v["condition_number"]
+            bad = np.any(margins[:, sl] < 0, axis=0)
+        if bad.any():
+            rows = np.flatnonzero(bad)
+            bad_steps.append(rows + start)
+            for key, arr in v.items():
+                bad_values.setdefault(key, []).append(arr[rows])
+    finite = np.all(np.isfinite(poses), axis=1)
+    with np.errstate(invalid="ignore"):
+        constraints_ok = finite & np.all(margins >= 0, axis=0)
+    reachable = constraints_ok & valid
+    names = np.array([*CONSTRAINT_KINDS, "invalid_pose", "stiffness"], dtype=object)
+    code = np.argmin(np.where(np.isnan(margins), np.inf, margins), axis=0) if n else np.zeros(0, dtype=np.int64)
+    code = np.where(finite, code, len(CONSTRAINT_KINDS))
+    code = np.where(constraints_ok & ~valid, len(CONSTRAINT_KINDS) + 1, code)
+    binding = names[code]
+    for i, kind in enumerate(CONSTRAINT_KINDS):
+        columns[f"margin_{kind}"] = margins[i]
+    sparse = SparseValues(
+        np.concatenate(bad_steps) if bad_steps else np.zeros(0, dtype=np.int64),
+        {k: np.concatenate(v) for k, v in bad_values.items()},
+    )
     with np.errstate(invalid="ignore", divide="ignore"):
         deflection = (force_N / k_load) * UM_PER_MM if force_N is not None else np.full(n, np.nan)
 
-    violations = find_violations(toolpath.line, machine, merged_margins, merged_values, valid, all_pairs)
+    margin_dict = {kind: margins[i] for i, kind in enumerate(CONSTRAINT_KINDS)}
+    violations = find_violations(toolpath.line, machine, margin_dict, sparse, valid, all_pairs)
     summary = _summarise(toolpath, k_load, k_min, deflection, reachable, violations, weakest_lines)
     return Evaluation(
         toolpath=toolpath,
@@ -460,9 +499,10 @@ def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: Machi
         if not norm > 0:
             raise ValueError("load vector must not be zero")
         return np.broadcast_to(v / norm, (n, 3)).copy()
+    if load.mode == "tangential":
+        return _normalise(tangent)
     # spindle (tool) axis in the machine frame at each step, from the tip toward the spindle
-    rot = rotation_matrix(poses[:, 3], poses[:, 4], poses[:, 5])
-    axis = rot @ np.asarray(machine.spindle_axis)
+    axis = _tool_axis(poses, machine)
     if load.mode == "radial":
         toward = np.zeros((n, 3))
         toward[:, 0] = load.point[0] - poses[:, 0]
@@ -470,13 +510,22 @@ def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: Machi
         # keep only the part perpendicular to the spindle axis ("planar force vector")
         toward -= np.einsum("ni,ni->n", toward, axis)[:, None] * axis
         return _normalise(toward)
-    if load.mode == "tangential":
-        return _normalise(tangent)
     # cutting force model
     f_t, f_r, f_a = load.ratios
     feed = _normalise(tangent)
     radial = _normalise(np.cross(axis, feed))
     return _normalise(-f_t * feed + f_r * radial + f_a * axis)
+
+
+def _tool_axis(poses: Array, machine: MachineSpec) -> Array:
+    """The spindle axis in the machine frame at each pose, shape (N, 3) (no rotation work when untilted)."""
+    axis = np.asarray(machine.spindle_axis, dtype=float)
+    turned = np.any(poses[:, 3:] != 0, axis=1)
+    out = np.broadcast_to(axis, (poses.shape[0], 3)).copy()
+    if turned.any():
+        p = poses[turned]
+        out[turned] = rotation_matrix(p[:, 3], p[:, 4], p[:, 5]) @ axis
+    return out
 
 
 def _normalise(v: Array) -> Array:
@@ -499,15 +548,38 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+@dataclass(frozen=True)
+class SparseValues:
+    """Raw constraint values (``ConstraintResult.values``) kept only at the listed steps.
+
+    Attributes
+    ----------
+    steps : ndarray of int64, shape (M,)
+        Sorted step indices.
+    values : dict of str to ndarray, shape (M, ...)
+        The values at those steps.
+    """
+
+    steps: NDArray[np.int64]
+    values: dict[str, Array]
+
+    def rows(self, first: int, last: int) -> slice:
+        """Rows of the steps ``first..last`` (inclusive), which must all be listed."""
+        return slice(int(np.searchsorted(self.steps, first)), int(np.searchsorted(self.steps, last, side="right")))
+
+
 def find_violations(
     line: NDArray[np.int64],
     machine: MachineSpec,
     margins: dict[str, Array],
-    values: dict[str, Array],
+    values: SparseValues,
     stiffness_valid: NDArray[np.bool_],
     all_pairs: bool = False,
 ) -> list[Violation]:
-    """Group the steps that break each constraint into runs of consecutive steps, with worst value and limit."""
+    """Group the steps that break each constraint into runs of consecutive steps, with worst value and limit.
+
+    ``values`` must hold the raw values at every step where some margin is negative.
+    """
     out: list[Violation] = []
     if line.size == 0:
         return out
@@ -529,8 +601,9 @@ def find_violations(
     return out
 
 
-def _violation(kind, a, b, line, machine, values, all_pairs) -> Violation:
-    sl = slice(a, b + 1)
+def _violation(kind, a, b, line, machine, sparse: SparseValues, all_pairs) -> Violation:
+    sl = slice(None)
+    values = {k: v[sparse.rows(a, b)] for k, v in sparse.values.items()}
     first, last, steps = int(line[a]), int(line[b]), b - a + 1
     if kind == "strut_length":
         lens = values["lengths"][sl]
