@@ -182,7 +182,8 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         body = json.dumps(checks.report_dict(report), indent=2) + "\n"
     else:
-        body = checks.render_text(report, quiet=getattr(args, "quiet", False))
+        to_stdout = args.output in (None, "-")
+        body = checks.render_text(report, quiet=to_stdout and getattr(args, "quiet", False))
     if body:
         emit(body, args.output, force=args.force, inputs=inputs)
     return checks.exit_code(report)
