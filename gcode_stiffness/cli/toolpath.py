@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 from collections.abc import Iterator
@@ -131,17 +130,27 @@ def _paths(args: argparse.Namespace, step: float, chord_tol: float) -> Iterator[
     return _in_machine_frame(iter_interpolate(chunks, step_mm=step, chord_tol_mm=chord_tol), g54)
 
 
-def _csv_chunk(path: Toolpath, offset: int) -> str:
+_FLOAT = f"%.{FLOAT_DIGITS}g"
+# One printf-style format per row: pandas' to_csv with a float format costs ~15 µs a row, this ~3 µs.
+_CSV_ROW = "%d,%d,%s," + ",".join([_FLOAT] * 11) + "\n"
+_JSON_ROW = '{"step": %d, "line": %d, "motion": "%s", ' + ", ".join(f'"{name}": {_FLOAT}' for name in COLUMNS[3:]) + "}"
+
+
+def _rows(path: Toolpath, offset: int):
+    """The steps as tuples in COLUMNS order (a, b, c in degrees)."""
     frame = path.to_frame()
-    frame["step"] += offset
-    return frame.to_csv(index=False, header=False, float_format=f"%.{FLOAT_DIGITS}g", lineterminator="\n")
+    columns = [frame[name].tolist() for name in COLUMNS]
+    columns[0] = range(offset, offset + len(path))
+    return zip(*columns, strict=True)
+
+
+def _csv_chunk(path: Toolpath, offset: int) -> str:
+    # NaN (no feed on rapids, no tangent on dwells) is an empty CSV field; no column text contains "nan".
+    return "".join(map(_CSV_ROW.__mod__, _rows(path, offset))).replace("nan", "")
 
 
 def _json_chunk(path: Toolpath, offset: int) -> list[str]:
-    frame = path.to_frame()
-    frame["step"] += offset
-    records = json.loads(frame.to_json(orient="records", double_precision=FLOAT_DIGITS))
-    return [json.dumps(r) for r in records]
+    return [row.replace("nan", "null") for row in map(_JSON_ROW.__mod__, _rows(path, offset))]
 
 
 def _write(out, paths: Iterator[Toolpath], fmt: str) -> int:
