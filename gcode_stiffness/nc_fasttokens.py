@@ -35,12 +35,15 @@ whitespace other than spaces and tabs give ``None``.
 
 Speed
 -----
-Building the ``Word`` and ``Block`` objects costs more than scanning the text, so
-:func:`tokenize_lines_fast` scans all plain lines of a chunk with one regex call, converts the numbers
-with ``map(float, ...)`` and fills the slots of the frozen dataclasses with their slot descriptors
-through ``map`` (no per-word Python frame), and shares one ``Word`` object between equal words
-(same letter, value and column: common in CAM output, e.g. ``G1`` at column 1), which is safe because
-``Word`` is immutable.
+Building the ``Word`` and ``Block`` objects costs more than scanning the text. :func:`tokenize_lines_fast`
+validates all lines of a batch at once with numpy byte-class arrays (the same grammar as the per-line
+regex, checked against it in the tests), splits out the numbers with one ``bytes.split``, converts them
+with ``map(float, ...)``, and fills the slots of the frozen dataclasses with their slot descriptors
+through ``map`` (no Python frame per word), with the garbage collector paused while it does. Lines with
+comments, ``/`` or ``%`` go through the per-line scanner. Sharing equal ``Word`` objects between lines
+was tried and is slower on the corpus (too few repeats for the dictionary cost). Measured on the corpus'
+large CAM files: about 420,000 lines/s in batches, 130,000 lines/s line by line
+(``benchmarks/bench_reader.py``).
 """
 
 from __future__ import annotations
