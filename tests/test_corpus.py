@@ -68,6 +68,25 @@ EXPECTED: dict[str, tuple[int, str] | None] = {
     "tort.ngc": None,
     "vcarve.ngc": None,
 }
+#: Why an expected failure fails: a genuine error under LinuxCNC's rules, or a feature we refuse on purpose.
+WHY = {
+    "Circle_Diamond_Square_Calibration.gcode": "program error: I20 J21 from (20,-21) gives r1 = 29.0, r2 = 27.6",
+    "bad-arc.big.imperial.center-format.ngc": "LinuxCNC negative test (its expected message is line 1)",
+    "bad-arc.small.metric.center-format.ngc": "LinuxCNC negative test (its expected message is line 1)",
+    "boat-xyzac.ngc": "not supported: M428 is a LinuxCNC remap (TCP kinematics switch)",
+    "boat-xyzbc.ngc": "not supported: M428 is a LinuxCNC remap (TCP kinematics switch)",
+    "cone.ngc": "not supported: W axis",
+    "full-circle-without-xyz.gcode": "program error: X.75 with G2 still modal and no I/J/R",
+    "impeller-7bl-xyzac.ngc": "not supported: M428 is a LinuxCNC remap (TCP kinematics switch)",
+    "mmount.ngc": "not supported: G33.1 rigid tapping",
+    "no-ijr.ngc": "LinuxCNC negative test (its expected message is line 1)",
+    "polar.ngc": "not supported: polar words",
+    "program_1.gcode": "program error: G1 before any F word",
+    "program_2.gcode": "program error: the blocks before the arc are commented out",
+    "systems.ngc": "not supported: G5.1 splines",
+    "test_centroid_01.ngc": "not supported: M25 (Centroid-specific)",
+    "test_linuxcnc_00.ngc": "program error: G1 with no F word in the whole file",
+}
 BIG = 100_000  # bytes: files above this are compared against the (slow, pygcode) strict path only in slow tests
 
 needs_corpus = pytest.mark.skipif(
@@ -92,6 +111,7 @@ def run_file(name: str, tokenizer: str = "auto"):
 @needs_corpus
 def test_corpus_has_the_expected_files():
     assert set(_files()) == set(EXPECTED)
+    assert set(WHY) == {name for name, e in EXPECTED.items() if e is not None}
 
 
 @needs_corpus
@@ -140,14 +160,14 @@ def test_fast_and_strict_tokenizers_give_identical_tables(name):
 
 def corpus_table() -> str:
     """The README's per-file table, from an actual run."""
-    rows = ["| file | result | moves / error |", "|---|---|---|"]
+    rows = ["| file | result | moves / error | why |", "|---|---|---|---|"]
     for name in _files():
         table, error = run_file(name)
         if error is None:
-            rows.append(f"| {name} | pass | {len(table)} moves |")
+            rows.append(f"| {name} | pass | {len(table)} moves | |")
         else:
-            reason = error.reason if len(error.reason) < 90 else error.reason[:87] + "..."
-            rows.append(f"| {name} | error, line {error.line} | {reason} |")
+            reason = error.reason if len(error.reason) < 60 else error.reason[:57] + "..."
+            rows.append(f"| {name} | error, line {error.line} | {reason} | {WHY.get(name, '')} |")
     n_pass = sum(1 for r in rows[2:] if "| pass |" in r)
     rows.append(f"\n{n_pass} of {len(rows) - 2} files give a MoveTable; the others stop at the line shown.")
     return "\n".join(rows)
