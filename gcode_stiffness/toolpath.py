@@ -58,8 +58,8 @@ is the parameter, not the exact length). A dwell adds its time at its single ste
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, fields
 
 import numpy as np
 import pandas as pd
@@ -133,6 +133,23 @@ class Toolpath:
 
     def __len__(self) -> int:
         return int(self.line.shape[0])
+
+    @staticmethod
+    def concat(paths: Sequence[Toolpath]) -> Toolpath:
+        """Join the tool paths of consecutive chunks (e.g. from :func:`iter_interpolate`) into one.
+
+        Raises
+        ------
+        ValueError
+            If ``paths`` is empty.
+        """
+        if not paths:
+            raise ValueError("concat needs at least one tool path")
+        names = [f.name for f in fields(Toolpath) if f.name != "source"]
+        columns = {name: np.concatenate([getattr(p, name) for p in paths]) for name in names}
+        for arr in columns.values():
+            arr.setflags(write=False)
+        return Toolpath(source=paths[0].source, **columns)
 
     def poses_in_machine(self, work2machine: ArrayLike) -> NDArray[np.float64]:
         """Poses in the machine frame for one placement or a batch of placements.

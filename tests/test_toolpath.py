@@ -412,6 +412,10 @@ def test_iter_interpolate_equals_whole():
     ]  # fmt: skip
     parts = list(iter_interpolate(chunks, step_mm=2.0))
     assert len(parts) == 4 and len(parts[1]) == 0
+    joined = Toolpath.concat(parts)
+    assert len(joined) == len(whole)
+    np.testing.assert_array_equal(joined.line, whole.line)
+    np.testing.assert_allclose(joined.tangent, whole.tangent)
     np.testing.assert_allclose(np.concatenate([p.poses for p in parts]), whole.poses)
     np.testing.assert_allclose(np.concatenate([p.t for p in parts]), whole.t)
     np.testing.assert_array_equal(np.concatenate([p.move_index for p in parts]), whole.move_index)
