@@ -1,19 +1,395 @@
-"""``gcode-stiffness place``: Search work offsets for the stiffest reachable placement.
+"""``gcode-stiffness place``: search work offsets for the stiffest reachable placement (issue 6).
 
-Not built yet (issue 6): the subcommand exists so ``--help`` is complete, and says so plainly when run.
+Candidates come from ``--candidates FILE`` (CSV ``x,y,z[,c][,yaw]`` or TOML ``[[candidate]]``, angles in degrees)
+or ``--grid`` (a grid over the machine's reachable region for the program's extent). Each is evaluated at every
+step of the program (batched, :mod:`gcode_stiffness.placement`), ranked, and the best are refined. Output: the
+ranking (``--format table|csv|json``, ``--csv FILE``, ``--json FILE`` for the full table) and the winner as G54
+values and a ready ``G10 L2 P1`` line. ``--yaw auto`` searches a constant spindle yaw with the offset,
+``--yaw per-step`` a smooth profile written into a copy of the program (``--yaw-output``).
+
+Exit code 0 when the winner reaches every step with the margin, 1 when no placement does (the ranking is still
+printed), 2 for bad input.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+from pathlib import Path
 
-from gcode_stiffness.cli.common import not_yet
+import numpy as np
+import pandas as pd
+
+from gcode_stiffness.cli.common import FORMATS, emit, format_frame, parse_floats, write_atomic
+from gcode_stiffness.errors import UsageError
+from gcode_stiffness.units import DEG_PER_RAD, RAD_PER_DEG
+
+LOADS = ("tangential", "x", "y", "z", "radial", "cutting")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
         "place",
         help="Search work offsets for the stiffest reachable placement",
-        description="Search work offsets for the stiffest reachable placement.",
+        description=(
+            "Search work offsets (G54) for the placement where every step of the program is reachable and the "
+            "machine is stiffest; print the ranking and the winner as a G10 L2 P1 line."
+        ),
     )
-    parser.set_defaults(run=not_yet("place", 6))
+    parser.add_argument("program", metavar="PROGRAM", help="NC program file (G-code)")
+    parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")
+    where = parser.add_mutually_exclusive_group(required=True)
+    where.add_argument("--candidates", metavar="FILE", help="candidates: CSV x,y,z[,c][,yaw] or TOML [[candidate]]")
+    where.add_argument("--grid", action="store_true", help="a grid over the reachable region for the program")
+    parser.add_argument("--grid-spacing", default="50", metavar="MM", help="grid spacing in x, y (and z) [mm] (50)")
+    parser.add_argument("--grid-z", metavar="Z1,Z2,..|MIN:MAX:STEP", help="work-zero heights [mm] (default: scan)")
+    parser.add_argument("--grid-x", metavar="MIN:MAX", help="work-zero x range [mm]")
+    parser.add_argument("--grid-y", metavar="MIN:MAX", help="work-zero y range [mm]")
+    parser.add_argument("--grid-c", default="0", metavar="DEG,..", help="part rotations about Z [deg] (0)")
+    parser.add_argument(
+        "--objective",
+        choices=("max-min", "max-mean", "min-range", "min-std", "mix"),
+        default="max-mean",
+        help="what to optimise over the cutting steps' stiffness (default max-mean)",
+    )
+    parser.add_argument(
+        "--weights", default="1,1,0,0", metavar="MIN,MEAN,RANGE,STD", help="mix: w_min,w_mean,w_range,w_std"
+    )
+    parser.add_argument("--margin", default="0", metavar="M", help="every step's constraint margin >= M (0)")
+    parser.add_argument("--load", default="tangential", metavar="MODE", help=f"load: {', '.join(LOADS)} or DX,DY,DZ")
+    parser.add_argument("--model", choices=("rigid", "truss"), default="rigid", help="stiffness model (rigid)")
+    parser.add_argument("--yaw", choices=("fixed", "auto", "per-step"), default="fixed", help="spindle yaw (fixed)")
+    parser.add_argument("--yaw-range", default="90", metavar="DEG", help="spindle yaw range +- [deg] (90)")
+    parser.add_argument("--yaw-step", default="15", metavar="DEG", help="spindle yaw grid step [deg] (15)")
+    parser.add_argument("--yaw-knot", default="100", metavar="MM", help="per-step: knot spacing [mm] (100)")
+    parser.add_argument("--yaw-rate", default="0.5", metavar="DEG_PER_MM", help="per-step: largest yaw rate (0.5)")
+    parser.add_argument("--yaw-output", metavar="FILE", help="per-step: the program copy with C words")
+    parser.add_argument("--refine", default="3", metavar="N", help="refine the N best candidates (3; 0: off)")
+    parser.add_argument("--refine-radius", metavar="MM", help="refinement box +- [mm] (grid spacing, or 50)")
+    parser.add_argument("--maxiter", default="15", metavar="N", help="refinement generations (15)")
+    parser.add_argument("--seed", default="0", metavar="N", help="random seed of the refinement (0)")
+    parser.add_argument("--step", default="1.0", metavar="MM", help="largest step along a move [mm] (1)")
+    parser.add_argument("--chord-tol", default="0.01", metavar="MM", help="largest arc chord error [mm] (0.01)")
+    parser.add_argument("--offsets", metavar="FILE", help="work offsets (TOML [work_offsets] or LinuxCNC .var)")
+    parser.add_argument("--tools", metavar="FILE", help="tool table for G43 H")
+    parser.add_argument("--top", default="10", metavar="N", help="rows of the ranking shown (10)")
+    parser.add_argument("--format", choices=FORMATS, default="table", help="output format (default table)")
+    parser.add_argument("--csv", metavar="FILE", help="also write the full ranking as CSV")
+    parser.add_argument("--json", metavar="FILE", help="also write the result as JSON")
+    parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of standard output")
+    parser.add_argument("--force", action="store_true", help="overwrite existing output files")
+    parser.set_defaults(run=run)
+
+
+# ------------------------------------------------------------------------------------------- option parsing
+
+
+def _number(option: str, text: str, *, positive: bool = False, nonneg: bool = False) -> float:
+    value = parse_floats(option, text, (1,), "a number")[0]
+    if positive and not value > 0:
+        raise UsageError(option, f"must be positive, got {text!r}")
+    if nonneg and value < 0:
+        raise UsageError(option, f"must not be negative, got {text!r}")
+    return value
+
+
+def _integer(option: str, text: str, minimum: int = 0) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise UsageError(option, f"expected a whole number, got {text!r}") from None
+    if value < minimum:
+        raise UsageError(option, f"must be at least {minimum}, got {text!r}")
+    return value
+
+
+def _range(option: str, text: str) -> tuple[float, float]:
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise UsageError(option, f"expected MIN:MAX, got {text!r}")
+    lo, hi = (parse_floats(option, p, (1,), "MIN:MAX")[0] for p in parts)
+    if not hi >= lo:
+        raise UsageError(option, f"MAX must not be below MIN, got {text!r}")
+    return lo, hi
+
+
+def _levels(option: str, text: str) -> tuple[float, ...]:
+    if ":" in text:
+        parts = text.split(":")
+        if len(parts) != 3:
+            raise UsageError(option, f"expected MIN:MAX:STEP or a list Z1,Z2,.., got {text!r}")
+        lo, hi, step = (parse_floats(option, p, (1,), "MIN:MAX:STEP")[0] for p in parts)
+        if not step > 0 or hi < lo:
+            raise UsageError(option, f"need STEP > 0 and MAX >= MIN, got {text!r}")
+        count = math.floor((hi - lo) / step + 1e-9) + 1
+        if count > 10_000:
+            raise UsageError(option, f"{count} levels is too many")
+        return tuple(lo + i * step for i in range(count))
+    return tuple(parse_floats(option, text, range(1, 10_001), "Z1,Z2,.."))
+
+
+def _load(text: str):
+    from gcode_stiffness.evaluate import LoadSpec
+
+    if text in LOADS:
+        return LoadSpec(mode=text)
+    v = parse_floats("--load", text, (3,), f"one of {', '.join(LOADS)} or DX,DY,DZ")
+    if not any(v):
+        raise UsageError("--load", "the load vector must not be zero")
+    return LoadSpec(mode="vector", vector=(v[0], v[1], v[2]))
+
+
+# ------------------------------------------------------------------------------------------- run
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcode_stiffness import placement as pl
+    from gcode_stiffness.machine.spec import load_machine
+    from gcode_stiffness.pipeline import read_toolpath, reader_options
+
+    spacing = _number("--grid-spacing", args.grid_spacing, positive=True)
+    weights = parse_floats("--weights", args.weights, (4,), "MIN,MEAN,RANGE,STD")
+    margin = _number("--margin", args.margin)
+    load = _load(args.load)
+    yaw_range = _number("--yaw-range", args.yaw_range, nonneg=True) * RAD_PER_DEG
+    yaw_step = _number("--yaw-step", args.yaw_step, positive=True) * RAD_PER_DEG
+    yaw_knot = _number("--yaw-knot", args.yaw_knot, positive=True)
+    yaw_rate = _number("--yaw-rate", args.yaw_rate, positive=True) * RAD_PER_DEG
+    starts = _integer("--refine", args.refine)
+    radius = _number("--refine-radius", args.refine_radius, positive=True) if args.refine_radius else None
+    maxiter = _integer("--maxiter", args.maxiter, 1)
+    seed = _integer("--seed", args.seed)
+    step = _number("--step", args.step, positive=True)
+    chord = _number("--chord-tol", args.chord_tol, positive=True)
+    top = _integer("--top", args.top, 1)
+    if args.yaw == "per-step" and not args.yaw_output:
+        raise UsageError("--yaw-output", "--yaw per-step writes a copy of the program: give --yaw-output FILE")
+    if args.yaw_output and args.yaw != "per-step":
+        raise UsageError("--yaw-output", "only with --yaw per-step")
+    inputs = [f for f in (args.program, args.machine, args.candidates, args.offsets, args.tools) if f]
+    for target in (args.yaw_output, args.csv, args.json, args.output):
+        if target and target != "-" and Path(target).exists() and not args.force:
+            raise UsageError(target, "file exists (use --force to overwrite)")
+    objective = pl.Objective(args.objective, tuple(weights), margin)
+
+    machine = load_machine(args.machine)
+    options = reader_options(machine, offsets_file=args.offsets, tools_file=args.tools)
+    prog = read_toolpath(args.program, options, step_mm=step, chord_tol_mm=chord)
+    toolpath = prog.toolpath
+    if len(toolpath) == 0:
+        raise UsageError("PROGRAM", f"{args.program}: the program makes no moves")
+    if args.yaw != "fixed" and not pl.is_three_axis(toolpath):
+        raise UsageError("--yaw", "a free spindle yaw needs a 3-axis program (A = B = 0 on every step)")
+
+    if args.candidates:
+        if any(v is not None for v in (args.grid_z, args.grid_x, args.grid_y)):
+            raise UsageError("--grid-z", "grid options need --grid, not --candidates")
+        candidates = pl.read_candidates(args.candidates)
+        radius = radius or 50.0
+    else:
+        grid = pl.GridSpec(
+            spacing=spacing,
+            z_levels=_levels("--grid-z", args.grid_z) if args.grid_z else None,
+            part_rotations=tuple(
+                v * RAD_PER_DEG for v in parse_floats("--grid-c", args.grid_c, range(1, 361), "DEG,..")
+            ),
+            x_range=_range("--grid-x", args.grid_x) if args.grid_x else None,
+            y_range=_range("--grid-y", args.grid_y) if args.grid_y else None,
+        )
+        try:
+            candidates = pl.grid_candidates(toolpath, machine, grid)
+        except ValueError as exc:
+            raise UsageError("--grid", str(exc)) from None
+        radius = radius or spacing
+
+    result = pl.search(
+        toolpath,
+        machine,
+        candidates,
+        objective=objective,
+        load=load,
+        model=args.model,
+        yaw=args.yaw,
+        yaw_range=yaw_range,
+        yaw_step=yaw_step,
+        starts=starts,
+        radius=radius,
+        seed=seed,
+        maxiter=maxiter,
+    )
+    profile = None
+    if args.yaw == "per-step":
+        from gcode_stiffness.placement_yaw import optimise_yaw_profile, program_with_yaw
+
+        profile = optimise_yaw_profile(
+            toolpath,
+            prog.moves,
+            machine,
+            result.ranking.candidates.take([0]),
+            objective=objective,
+            load=load,
+            model=args.model,
+            yaw_range=max(yaw_range, yaw_step),
+            knot_mm=yaw_knot,
+            max_rate=yaw_rate,
+            seed=seed,
+        )
+        text = Path(args.program).read_text(encoding="utf-8", errors="surrogateescape")
+        annotated = program_with_yaw(text, prog.moves, profile.move_yaw, path=args.program)
+        write_atomic(args.yaw_output, lambda h: h.write(annotated), force=args.force, inputs=inputs)
+
+    info = _result_dict(args, result, profile, len(candidates), len(toolpath), machine.name, load.describe())
+    frame = result.ranking.to_frame()
+    if args.csv:
+        write_atomic(args.csv, lambda h: h.write(format_frame(frame, "csv")), force=args.force, inputs=inputs)
+    if args.json:
+        full = dict(info, ranking=json.loads(format_frame(frame, "json")))
+        write_atomic(args.json, lambda h: h.write(json.dumps(full, indent=2) + "\n"), force=args.force, inputs=inputs)
+    if args.format == "csv":
+        text_out = format_frame(frame.head(top), "csv")
+    elif args.format == "json":
+        text_out = json.dumps(dict(info, ranking=json.loads(format_frame(frame.head(top), "json"))), indent=2) + "\n"
+    else:
+        text_out = _table(info, frame.head(top))
+    emit(text_out, args.output, force=args.force, inputs=inputs)
+    return 0 if bool(result.ranking.feasible[0]) else 1
+
+
+# ------------------------------------------------------------------------------------------- output
+
+
+def _finite(v: float) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _row(stats, i: int = 0) -> dict:
+    c = stats.candidates
+    return {
+        "x": float(c.xyz[i, 0]),
+        "y": float(c.xyz[i, 1]),
+        "z": float(c.xyz[i, 2]),
+        "c_deg": float(c.c[i] * DEG_PER_RAD),
+        "yaw_deg": float(c.yaw[i] * DEG_PER_RAD),
+        "feasible": bool(stats.feasible[i]),
+        "reach_fraction": float(stats.reach_fraction[i]),
+        "min_margin": _finite(stats.min_margin[i]),
+        "k_min": _finite(stats.k_min[i]),
+        "k_mean": _finite(stats.k_mean[i]),
+        "k_range": _finite(stats.k_range[i]),
+        "k_std": _finite(stats.k_std[i]),
+        "score": _finite(stats.score[i]),
+    }
+
+
+def _gain(new, old) -> dict:
+    out = {}
+    for key in ("k_min", "k_mean", "k_range", "k_std", "min_margin", "score"):
+        a, b = _finite(getattr(new, key)[0]), _finite(getattr(old, key)[0])
+        out[key] = None if a is None or b is None else a - b
+    out["feasible_at_zero"] = bool(old.feasible[0])
+    return out
+
+
+def _result_dict(args, result, profile, n_candidates: int, n_steps: int, machine_name: str, load: str) -> dict:
+    from gcode_stiffness.evaluate import Placement
+    from gcode_stiffness.placement import g10_line
+
+    winner = result.winner
+    info = {
+        "program": args.program,
+        "machine": machine_name,
+        "model": args.model,
+        "load": load,
+        "objective": result.objective.describe(),
+        "margin": result.objective.margin,
+        "yaw": args.yaw,
+        "seed": int(args.seed),
+        "candidates": n_candidates,
+        "evaluated": result.evaluated,
+        "steps": n_steps,
+        "winner": _row(result.ranking),
+        "g54": {"x": winner.x, "y": winner.y, "z": winner.z, "c_deg": winner.angle_offsets[2] * DEG_PER_RAD},
+        "g10": g10_line(winner),
+        "notes": list(result.notes),
+    }
+    if winner.c != 0:
+        info["notes"].append(
+            "the winner rotates the part about Z: G10's R word is LinuxCNC's rotation of the XY plane "
+            "(gcode-stiffness's own NC reader does not read G10 R yet)"
+        )
+    if result.yaw_zero is not None:
+        info["yaw_gain_over_zero"] = _gain(result.ranking.take([0]), result.yaw_zero)
+    if profile is not None:
+        info["g54"]["c_deg"] = 0.0
+        info["g10"] = g10_line(Placement(winner.x, winner.y, winner.z, winner.c))  # the C words carry the yaw
+        info["per_step"] = {
+            "output": args.yaw_output,
+            "kept": profile.kept,
+            "knots": int(profile.knot_s.size),
+            "knot_spacing_mm": float(profile.knot_s[1] - profile.knot_s[0]) if profile.knot_s.size > 1 else 0.0,
+            "yaw_min_deg": float(np.min(profile.step_yaw) * DEG_PER_RAD),
+            "yaw_max_deg": float(np.max(profile.step_yaw) * DEG_PER_RAD),
+            "result": _row(profile.stats),
+            "gain_over_zero": _gain(profile.stats, profile.zero),
+            "gain_over_constant": _gain(profile.stats, profile.constant),
+        }
+        if not profile.kept:
+            info["notes"].append(
+                "the per-step profile did not beat the constant yaw: the copy carries the constant yaw"
+            )
+    return info
+
+
+def _fmt_gain(g: dict) -> str:
+    def one(key, unit, digits=0):
+        v = g.get(key)
+        return f"{key} {'n/a' if v is None else f'{v:+.{digits}f}'}{unit}"
+
+    parts = [one("k_min", " N/mm"), one("k_mean", " N/mm"), one("k_range", " N/mm"), one("min_margin", "", 3)]
+    if not g.get("feasible_at_zero", True):
+        parts.append("(yaw 0 does not reach every step)")
+    return ", ".join(parts)
+
+
+def _table(info: dict, frame: pd.DataFrame) -> str:
+    w = info["winner"]
+    lines = [
+        f"placement search: {info['program']} on {info['machine']}",
+        f"model {info['model']}, load {info['load']}, objective {info['objective']}, margin >= {info['margin']:g}, "
+        f"yaw {info['yaw']}, seed {info['seed']}",
+        f"{info['candidates']} candidates, {info['evaluated']} placements evaluated at {info['steps']} steps each",
+        "",
+        format_frame(frame, "table").rstrip("\n"),
+        "",
+        "winner: x {x:.4f}  y {y:.4f}  z {z:.4f}  c {c_deg:.3f} deg  yaw {yaw_deg:.3f} deg".format(**w),
+        "  "
+        + (
+            "reaches every step"
+            if w["feasible"]
+            else f"does NOT reach every step with the margin ({100 * w['reach_fraction']:.1f} % of steps do)"
+        )
+        + (f", min margin {w['min_margin']:.3f}" if w["min_margin"] is not None else ""),
+    ]
+    if w["k_mean"] is not None:
+        lines.append(
+            f"  cutting stiffness [N/mm]: min {w['k_min']:.0f}, mean {w['k_mean']:.0f}, range {w['k_range']:.0f}, "
+            f"std {w['k_std']:.0f}"
+        )
+    g = info["g54"]
+    lines.append(f"G54: X {g['x']:.4f}  Y {g['y']:.4f}  Z {g['z']:.4f}  C {g['c_deg']:.4f}")
+    lines.append(info["g10"])
+    if "yaw_gain_over_zero" in info:
+        lines.append("yaw auto, gain over yaw 0: " + _fmt_gain(info["yaw_gain_over_zero"]))
+    if "per_step" in info:
+        p = info["per_step"]
+        lines.append(
+            f"yaw per-step: {p['knots']} knots every {p['knot_spacing_mm']:.1f} mm, yaw {p['yaw_min_deg']:.2f}"
+            f"..{p['yaw_max_deg']:.2f} deg, written to {p['output']}"
+        )
+        lines.append("  gain over yaw 0: " + _fmt_gain(p["gain_over_zero"]))
+        lines.append("  gain over the constant yaw: " + _fmt_gain(p["gain_over_constant"]))
+    for note in info["notes"]:
+        lines.append(f"note: {note}")
+    return "\n".join(lines) + "\n"
