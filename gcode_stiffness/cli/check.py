@@ -85,7 +85,7 @@ def _positive(option: str, text: str) -> float:
     return value
 
 
-def _margins(texts: list[str], base: dict[str, float]) -> dict[str, float]:
+def _margins(texts: list[str], base: dict[str, float], option: str = "--min-margin") -> dict[str, float]:
     from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
 
     margins = dict(base)
@@ -94,12 +94,11 @@ def _margins(texts: list[str], base: dict[str, float]) -> dict[str, float]:
         kinds = [kind.strip()] if sep else list(CONSTRAINT_KINDS)
         number = value if sep else text
         if sep and kinds[0] not in CONSTRAINT_KINDS:
-            raise UsageError(
-                "--min-margin", f"unknown constraint kind {kinds[0]!r} (known: {', '.join(CONSTRAINT_KINDS)})"
-            )
-        m = parse_floats("--min-margin", number, (1,), "M or KIND=M")[0]
+            known = ", ".join(CONSTRAINT_KINDS)
+            raise UsageError(option, f"unknown constraint kind {kinds[0]!r} (known: {known})")
+        m = parse_floats(option, number, (1,), "M or KIND=M")[0]
         if not 0 <= m <= 1:
-            raise UsageError("--min-margin", f"must be between 0 and 1, got {text!r}")
+            raise UsageError(option, f"must be between 0 and 1, got {text!r}")
         if not sep:
             margins = {}
         for k in kinds:
