@@ -350,6 +350,7 @@ def evaluate(
     tool_length: float | None = None,
     all_pairs: bool = False,
     weakest_lines: int = 10,
+    previous_tangent: Array | None = None,
 ) -> Evaluation:
     """Evaluate stiffness and reachability at every step of a tool path.
 
@@ -373,6 +374,9 @@ def evaluate(
         Check all 15 strut pairs for interference instead of the adjacent ones.
     weakest_lines : int
         How many weakest NC lines the summary lists.
+    previous_tangent : ndarray, shape (3,), optional
+        The last cutting feed direction before this tool path (machine frame), when it continues an earlier
+        chunk of the same program: steps with no direction of their own at its start take it.
 
     Returns
     -------
@@ -383,7 +387,7 @@ def evaluate(
     n = len(toolpath)
     w2m = placement.transform()
     poses = placement.apply(toolpath)
-    tangent = _tangent_in_machine(toolpath, w2m[:3, :3])
+    tangent = _tangent_in_machine(toolpath, w2m[:3, :3], previous_tangent)
     dirs = load_directions(load, poses, tangent, machine)
     tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
 
@@ -465,24 +469,27 @@ def evaluate(
     )
 
 
-def _tangent_in_machine(toolpath: Toolpath, rot: Array) -> Array:
+def _tangent_in_machine(toolpath: Toolpath, rot: Array, previous: Array | None = None) -> Array:
     """Unit tangents in the machine frame, NaN gaps filled (module docstring).
 
-    A step with no direction of its own takes the last defined tangent of a *cutting* step before it (the
-    next one when there is none before), so a dwell or a zero-length move inside a cut is loaded like the
-    cut, never like the rapid that brought the tool there.
+    A step with no direction of its own takes the last defined tangent of a *cutting* step before it (or
+    ``previous``, the last one of an earlier chunk; the next one when there is none before), so a dwell or
+    a zero-length move inside a cut is loaded like the cut, never like the rapid that brought the tool there.
     """
     t = np.array(toolpath.tangent, dtype=float)
     rows = ~toolpath.in_machine_frame
     t[rows] = t[rows] @ rot.T
     own = np.all(np.isfinite(t), axis=1)
     source = own & toolpath.cutting
-    if own.all() or not source.any():
+    if own.all() or (not source.any() and previous is None):
         return t
     idx = np.where(source, np.arange(len(t)), -1)
     np.maximum.accumulate(idx, out=idx)  # last cutting step with a tangent, at or before each step
-    idx[idx < 0] = int(np.argmax(source))  # before the first one: the first one
-    filled = t[idx]
+    if previous is not None:
+        filled = np.where((idx >= 0)[:, None], t[np.maximum(idx, 0)], np.asarray(previous, dtype=float))
+    else:
+        idx[idx < 0] = int(np.argmax(source))  # before the first one: the first one
+        filled = t[idx]
     return np.where(own[:, None], t, filled)
 
 

@@ -121,3 +121,30 @@ def test_map_csv_rows_and_errors(capsys):
     assert len(frame) == 49 and frame.k.notna().all()
     code, _, err = run(capsys, "map", "--machine", INGERSOLL, "--z", "1200", "--load", "tangential")
     assert code == 2 and "no feed direction" in err
+
+
+def test_streamed_csv_and_parquet_match_the_in_memory_table(capsys, tmp_path):
+    from gcode_stiffness.evaluate import Placement
+    from gcode_stiffness.machine.spec import load_machine
+    from gcode_stiffness.pipeline import analyse_program
+
+    csv_path, pq_path = tmp_path / "s.csv", tmp_path / "s.parquet"
+    for target, flag in ((csv_path, "--csv"), (pq_path, "--parquet")):
+        code, _, err = run(capsys, "analyse", CASE, "--machine", INGERSOLL, "--offset", "0,0,700", flag, str(target))
+        assert code == 0, err
+    whole = analyse_program(CASE, load_machine(INGERSOLL), placement=Placement(0, 0, 700)).evaluation.to_frame()
+    for frame in (pd.read_csv(csv_path), pd.read_parquet(pq_path)):
+        assert len(frame) == len(whole)
+        assert np.array_equal(frame.step, whole.step) and np.array_equal(frame.line, whole.line)
+        assert np.allclose(frame.k_load, whole.k_load, rtol=1e-9, equal_nan=True)
+
+
+def test_a_bad_line_late_in_the_program_leaves_no_partial_output(capsys, tmp_path):
+    program = tmp_path / "late-error.nc"
+    body = "".join(f"G1 X{i % 50} Y{(i * 7) % 40} F900\n" for i in range(3000))
+    program.write_text("G21 G90\nG0 X0 Y0 Z0\n" + body + "G2 X5\n")
+    target = tmp_path / "steps.csv"
+    code, _, err = run(capsys, "analyse", str(program), "--machine", INGERSOLL, "--offset", "0,0,700", "--csv",
+                       str(target))  # fmt: skip
+    assert code == 2 and f"{program}:3003:" in err
+    assert not target.exists() and not list(tmp_path.glob(".steps.csv*"))

@@ -16,6 +16,7 @@ import argparse
 import json
 import math
 import textwrap
+from dataclasses import dataclass
 
 from gcode_stiffness.cli.common import (
     LOAD_HELP,
@@ -25,10 +26,11 @@ from gcode_stiffness.cli.common import (
     write_atomic,
 )
 from gcode_stiffness.errors import NotYetImplementedError, UsageError
-from gcode_stiffness.evaluate import Evaluation
+from gcode_stiffness.evaluate import Evaluation, LoadSpec, Placement, Summary
 from gcode_stiffness.machine.spec import load_machine
 from gcode_stiffness.machine.stiffness import MODELS
 from gcode_stiffness.pipeline import ProgramRun, analyse_program, reader_options
+from gcode_stiffness.streaming import SummaryBuilder, stream_evaluations
 
 EXAMPLES = """\
 examples:
@@ -84,28 +86,49 @@ def _inputs(args: argparse.Namespace) -> list[str]:
     return [p for p in (args.program, args.machine, args.tools, args.offsets) if p]
 
 
-def summary_dict(run: ProgramRun) -> dict:
+@dataclass(frozen=True)
+class Report:
+    """What the summary shows: the program, the setting and the :class:`Summary`."""
+
+    path: str
+    moves: int
+    machine_name: str
+    model: str
+    load: LoadSpec
+    force_N: float | None
+    placement: Placement
+    summary: Summary
+
+    @staticmethod
+    def of(run: ProgramRun) -> Report:
+        ev = run.evaluation
+        assert ev is not None
+        return Report(
+            run.path, len(run.moves), ev.machine_name, ev.model, ev.load, ev.force_N, ev.placement, ev.summary
+        )
+
+
+def summary_dict(report: Report) -> dict:
     """The summary as plain data (``--json`` and ``--format json``)."""
-    ev = run.evaluation
-    assert ev is not None
-    s = ev.summary
+    s = report.summary
 
     def num(v: float) -> float | None:
         return None if v is None or not math.isfinite(v) else float(v)
 
     return {
-        "program": run.path,
-        "machine": ev.machine_name,
-        "model": ev.model,
-        "load": ev.load.describe(),
-        "force_N": ev.force_N,
+        "program": report.path,
+        "machine": report.machine_name,
+        "model": report.model,
+        "load": report.load.describe(),
+        "force_N": report.force_N,
         "placement": {
-            "x": ev.placement.x,
-            "y": ev.placement.y,
-            "z": ev.placement.z,
-            "c_deg": math.degrees(ev.placement.c),
+            "x": report.placement.x,
+            "y": report.placement.y,
+            "z": report.placement.z,
+            "c_deg": math.degrees(report.placement.c),
         },
         "reachable": s.reachable,
+        "moves": report.moves,
         "steps": s.steps,
         "cutting_steps": s.cutting_steps,
         "unreachable_steps": s.unreachable_steps,
@@ -136,16 +159,15 @@ def summary_dict(run: ProgramRun) -> dict:
     }
 
 
-def summary_text(run: ProgramRun) -> str:
+def summary_text(report: Report) -> str:
     """The human-readable summary printed by ``analyse``."""
-    ev: Evaluation = run.evaluation  # type: ignore[assignment]
-    s = ev.summary
-    p = ev.placement
+    s = report.summary
+    p = report.placement
     lines = [
-        f"program:   {run.path} ({len(run.moves)} moves, {s.steps:,} steps, {s.cutting_steps:,} cutting, "
+        f"program:   {report.path} ({report.moves:,} moves, {s.steps:,} steps, {s.cutting_steps:,} cutting, "
         f"{s.machining_time_s:.1f} s)",
-        f"machine:   {ev.machine_name}",
-        f"model:     {ev.model}; load {ev.load.describe()}; placement X{p.x:g} Y{p.y:g} Z{p.z:g} "
+        f"machine:   {report.machine_name}",
+        f"model:     {report.model}; load {report.load.describe()}; placement X{p.x:g} Y{p.y:g} Z{p.z:g} "
         f"C{math.degrees(p.c):g}",
     ]
     if s.reachable:
@@ -158,8 +180,8 @@ def summary_text(run: ProgramRun) -> str:
             f"max {s.k_max:,.0f}  range {s.k_range:,.0f}  std {s.k_std:,.0f}"
         )
         lines.append(f"weakest-direction stiffness [N/mm]: min {s.weakest_k_min:,.0f}")
-        if ev.force_N is not None and math.isfinite(s.max_deflection_um):
-            lines.append(f"deflection along the load at {ev.force_N:g} N: max {s.max_deflection_um:.2f} µm")
+        if report.force_N is not None and math.isfinite(s.max_deflection_um):
+            lines.append(f"deflection along the load at {report.force_N:g} N: max {s.max_deflection_um:.2f} µm")
         weakest = ", ".join(f"{ln} ({k:,.0f})" for ln, k in s.weakest_lines[:5])
         lines.append(f"weakest NC lines: {weakest}")
     else:
@@ -190,37 +212,80 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--{option}", f"refusing to overwrite an input file: {target}")
     machine = load_machine(args.machine)
     options = reader_options(machine, offsets_file=args.offsets, tools_file=args.tools)
-    result = analyse_program(
-        args.program,
-        machine,
-        options,
-        placement=placement,
-        load=load,
-        model=args.model,
-        force_N=force,
-        step_mm=step,
-        chord_tol_mm=chord_tol,
+    settings = dict(
+        placement=placement, load=load, model=args.model, force_N=force, step_mm=step, chord_tol_mm=chord_tol,
         all_pairs=args.all_pairs,
-    )
-    ev = result.evaluation
-    assert ev is not None
-    if args.csv:
-        frame = ev.to_frame()
-        write_atomic(args.csv, lambda h: frame.to_csv(h, index=False, float_format="%.10g", lineterminator="\n"))
-    if args.parquet:
-        _write_parquet(args.parquet, ev)
-    if args.json:
-        text = json.dumps(summary_dict(result), indent=2) + "\n"
-        write_atomic(args.json, lambda h: h.write(text))
-    if args.html:
-        _write_html(args.html, result, machine)
-    if args.rerun:
-        _write_rerun(args.rerun, result, machine, spawn=args.spawn)
-    if args.format == "json":
-        print(json.dumps(summary_dict(result), indent=2))
+    )  # fmt: skip
+    if args.html or args.rerun:
+        # the report and the recording show the whole program, so it is evaluated in memory
+        result = analyse_program(args.program, machine, options, **settings)
+        report = Report.of(result)
+        ev = result.evaluation
+        assert ev is not None
+        if args.csv:
+            frame = ev.to_frame()
+            write_atomic(args.csv, lambda h: frame.to_csv(h, index=False, float_format="%.10g", lineterminator="\n"))
+        if args.parquet:
+            _write_parquet_chunks(args.parquet, iter([ev.to_frame()]))
+        if args.html:
+            _write_html(args.html, result, machine)
+        if args.rerun:
+            _write_rerun(args.rerun, result, machine, spawn=args.spawn)
     else:
-        print(summary_text(result), end="")
-    return 0 if ev.summary.reachable else 1
+        report = _stream(args, machine, options, settings)
+    if args.json:
+        text = json.dumps(summary_dict(report), indent=2) + "\n"
+        write_atomic(args.json, lambda h: h.write(text))
+    if args.format == "json":
+        print(json.dumps(summary_dict(report), indent=2))
+    else:
+        print(summary_text(report), end="")
+    return 0 if report.summary.reachable else 1
+
+
+def _stream(args: argparse.Namespace, machine, options, settings: dict) -> Report:
+    """Evaluate chunk by chunk, writing the per-step table as it comes (bounded memory for any length)."""
+    builder = SummaryBuilder()
+    last_ev: list[Evaluation] = []
+    moves = [0]
+
+    def frames():
+        for offset, ev in stream_evaluations(args.program, machine, options, **settings):
+            builder.add(ev, offset)
+            moves[0] = int(ev.toolpath.move_index[-1]) + 1
+            if not last_ev:
+                last_ev.append(ev)
+            frame = ev.to_frame()
+            frame["step"] += offset
+            yield frame
+
+    def write_csv(handle) -> None:
+        header = True
+        for frame in frames():
+            frame.to_csv(handle, index=False, header=header, float_format="%.10g", lineterminator="\n")
+            header = False
+
+    if args.csv and args.parquet:
+        raise UsageError("--parquet", "give --csv or --parquet, not both, for a streamed analysis")
+    if args.csv:
+        write_atomic(args.csv, write_csv)
+    elif args.parquet:
+        _write_parquet_chunks(args.parquet, frames())
+    else:
+        for _ in frames():
+            pass
+    first = last_ev[0] if last_ev else None
+    where = settings["placement"] if settings["placement"] is not None else options.g54_placement()
+    return Report(
+        path=args.program,
+        moves=moves[0],
+        machine_name=machine.name,
+        model=settings["model"],
+        load=first.load if first else (settings["load"] or LoadSpec()),
+        force_N=settings["force_N"],
+        placement=where,
+        summary=builder.result(),
+    )
 
 
 def _same(a: str, b: str) -> bool:
@@ -233,20 +298,29 @@ def _same(a: str, b: str) -> bool:
         return False
 
 
-def _write_parquet(path: str, ev: Evaluation) -> None:
+def _write_parquet_chunks(path: str, frames) -> None:
+    """Write DataFrames as one Parquet file, chunk by chunk, through a temporary file and a rename."""
     import os
     import tempfile
     from pathlib import Path
 
-    frame = ev.to_frame()
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError as exc:
+        raise NotYetImplementedError(f"--parquet: needs pyarrow ({exc})") from None
     target = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path("."))
     os.close(fd)
     try:
-        try:
-            frame.to_parquet(tmp, index=False)
-        except ImportError as exc:
-            raise NotYetImplementedError(f"--parquet: needs pyarrow ({exc})") from None
+        writer = None
+        for frame in frames:
+            table = pa.Table.from_pandas(frame, preserve_index=False)
+            if writer is None:
+                writer = pq.ParquetWriter(tmp, table.schema)
+            writer.write_table(table.cast(writer.schema))
+        if writer is not None:
+            writer.close()
         os.replace(tmp, target)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
