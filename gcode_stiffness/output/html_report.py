@@ -1,0 +1,920 @@
+"""A self-contained, offline HTML report of an evaluated NC program (and of placement, map and workspace results).
+
+One file, no network: plotly.js is inlined once in the page head; every figure is a JSON block
+(``<script type="application/json" class="figure-data">``) that one small inline script hands to
+``Plotly.newPlot``. A Content-Security-Policy in the page allows only those inline scripts (by SHA-256 hash)
+and no external source of any kind, so even a string that escaped the escaping could neither run nor load
+anything.
+
+Sections (each only when its input is given)
+--------------------------------------------
+* Verdict line: reachable or not, the cutting stiffness along the load (min / mean / max) [N/µm].
+* Machine and program facts, and the summary figures.
+* Stiffness along the path: stiffness along the load on cutting steps, on rapid (non-cutting) steps, and the
+  weakest-direction stiffness, per step [N/µm] (WebGL; float32 ``y`` with ``x0/dx``; the NC line and the
+  machining time per step in the hover); unreachable steps have no stiffness and show as gaps.
+* The 3D path of the controlled point coloured by the stiffness along the load (machine frame [mm]).
+* Constraint margins along the path, one series per kind (unit-free, > 0 inside).
+* Violations (runs of steps that break a constraint) with their NC lines and the NC text of the first line;
+  the weakest NC lines; the program's NC comments, escaped.
+* ``placement``: a ranking of candidate placements (the paper's section 6 search).
+* ``stiffness_map``: stiffness over a plane of tool positions (Clinton et al. 1996, Figs. 8–9).
+* ``workspace``: cross-sections and volume (Masory & Wang 1994, Figs. 8–16), or a parameter sweep.
+
+Input shapes of the optional sections
+-------------------------------------
+``placement`` : pandas.DataFrame
+    One row per candidate, best first. Any columns; these are used when present: ``rank``, ``x``, ``y``,
+    ``z`` [mm], ``c`` [deg], ``objective``, ``k_min``, ``k_mean`` [N/mm], ``reachable_fraction``. The table
+    shows the first :data:`MAX_TABLE_ROWS` rows; with ``x``, ``y`` and ``objective`` a scatter of the candidates.
+``stiffness_map`` : dict or list of dicts
+    ``{"x": (nx,) [mm], "y": (ny,) [mm], "k": (ny, nx) [N/mm] (NaN where unreachable), "z": float [mm],
+    "load": str}``, optionally ``"title": str``. Drawn as a filled contour plot per map [N/µm].
+``workspace`` : dict, ``WorkspaceResult``-like object, or pandas.DataFrame
+    ``{"volume": float [mm³], "z_min": float, "z_max": float [mm], "slices": [{"z": float, "boundary":
+    [[x, y], ...]}, ...]}`` (each slice may also carry ``"area"`` [mm²]). An object with attributes
+    ``volume``, ``z_min``, ``z_max`` and ``slices`` whose items have ``z``, ``area`` and either ``boundary``
+    or ``gamma``, ``crossings``, ``centre`` (:class:`gcode_stiffness.machine.workspace.WorkspaceSlice`: the
+    outer boundary is the last crossing of each ray) is accepted too. A DataFrame is a sweep: its first column
+    is the swept parameter, every other numeric column is plotted against it and the table is shown.
+
+Escaping: every string that comes from an input (file names, machine name, NC comments and NC text,
+DataFrame cells and column names, titles) goes through :func:`html.escape` in HTML, and through JSON with
+``<``, ``>``, ``&`` as ``\\u003c`` … inside the figure blocks; input strings never go into figure titles
+or plotly text (which plotly renders as markup).
+
+Why plotly: see the README's outputs section (interactive zoom over 100k+ points with WebGL, one
+self-contained file with ``pip`` only; a fixed cost of about 4.8 MB of JavaScript per report).
+"""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import html
+import json
+import math
+import os
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
+from gcode_stiffness.output._common import finite_or_nan, write_atomic
+from gcode_stiffness.units import DEG_PER_RAD, N_PER_UM_PER_N_PER_MM
+
+#: Rows shown in the placement and sweep tables, and NC comments listed.
+MAX_TABLE_ROWS = 200
+MAX_COMMENTS = 2000
+#: Points of the 3D path; longer paths are thinned by an even stride (the 2D series are never thinned below
+#: :data:`MAX_SERIES_POINTS`).
+MAX_3D_POINTS = 200_000
+MAX_SERIES_POINTS = 2_000_000
+
+_PLOT_CONFIG = {"displaylogo": False, "responsive": True, "showLink": False, "showSendToCloud": False}
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0 auto;max-width:1200px;
+padding:0 16px 40px;color:#222}
+h1{font-size:1.5em;margin:18px 0 6px}h2{font-size:1.2em;margin:28px 0 8px;border-bottom:1px solid #ddd}
+.verdict{font-size:1.15em;font-weight:600;padding:10px 14px;border-radius:6px;margin:10px 0}
+.verdict.ok{background:#e6f4ea;color:#1e6b34}.verdict.bad{background:#fde8e8;color:#9b1c1c}
+.verdict.info{background:#eef2f7;color:#234}
+table{border-collapse:collapse;font-size:.9em;margin:6px 0}td,th{border:1px solid #ddd;padding:3px 8px;
+text-align:left;vertical-align:top}th{background:#f5f5f5}td.num{text-align:right;font-variant-numeric:tabular-nums}
+.facts{display:flex;flex-wrap:wrap;gap:24px}.plot{width:100%;height:460px}.plot.tall{height:620px}
+code,.nc{font-family:ui-monospace,Menlo,Consolas,monospace;white-space:pre-wrap}
+#js-error{display:none;background:#fde8e8;color:#9b1c1c;padding:8px;border-radius:4px}
+.note{color:#555;font-size:.9em}
+"""
+
+# Runs first: records any JavaScript error or CSP violation in data-js-errors and shows it (the headless
+# browser test reads the attribute from the dumped DOM).
+_ERROR_HOOK = """
+(function(){
+  function report(msg){
+    var b=document.documentElement; var n=parseInt(b.getAttribute('data-js-errors')||'0',10)+1;
+    b.setAttribute('data-js-errors', String(n));
+    b.setAttribute('data-js-error-last', String(msg).slice(0,300));
+    var e=document.getElementById('js-error');
+    if(e){e.style.display='block'; e.textContent='This report hit a JavaScript error: '+String(msg);}
+  }
+  window.addEventListener('error', function(ev){report(ev.message||'error');});
+  window.addEventListener('unhandledrejection', function(ev){report('unhandled rejection: '+(ev.reason||''));});
+  document.addEventListener('securitypolicyviolation', function(ev){report('blocked '+ev.blockedURI+
+    ' by '+ev.violatedDirective);});
+})();
+"""
+
+_RENDER = """
+(function(){
+  var blocks=document.querySelectorAll('script.figure-data');
+  var jobs=[];
+  blocks.forEach(function(s){
+    var spec=JSON.parse(s.textContent);
+    var el=document.getElementById(s.getAttribute('data-target'));
+    jobs.push(Plotly.newPlot(el, spec.data, spec.layout, spec.config));
+  });
+  Promise.all(jobs).then(function(){
+    document.documentElement.setAttribute('data-figures-rendered', String(jobs.length));
+  });
+})();
+"""
+
+
+# ------------------------------------------------------------------------------------------- helpers
+
+
+def _esc(value: Any) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _fmt(value: Any, digits: int = 6) -> str:
+    if isinstance(value, bool | np.bool_):
+        return "yes" if value else "no"
+    if isinstance(value, int | np.integer):
+        return f"{int(value):,}"
+    if isinstance(value, float | np.floating):
+        v = float(value)
+        if math.isnan(v):
+            return "–"
+        if v != 0 and (abs(v) >= 1e7 or abs(v) < 1e-3):
+            return f"{v:.{digits - 2}e}"
+        return f"{v:,.{digits}g}" if abs(v) < 1e4 else f"{v:,.0f}"
+    return str(value)
+
+
+def _table(headers: Sequence[str], rows: Iterable[Sequence[Any]], numeric: Sequence[bool] | None = None) -> str:
+    """An HTML table; every cell is escaped (cells are formatted with :func:`_fmt` first)."""
+    out = ["<table><thead><tr>", *(f"<th>{_esc(h)}</th>" for h in headers), "</tr></thead><tbody>"]
+    for row in rows:
+        out.append("<tr>")
+        for i, cell in enumerate(row):
+            num = numeric[i] if numeric is not None else isinstance(cell, int | float | np.number)
+            cls = ' class="num"' if num else ""
+            out.append(f"<td{cls}>{_esc(_fmt(cell))}</td>")
+        out.append("</tr>")
+    out.append("</tbody></table>")
+    return "".join(out)
+
+
+def _facts(pairs: Sequence[tuple[str, Any]]) -> str:
+    rows = "".join(f"<tr><th>{_esc(k)}</th><td>{_esc(_fmt(v))}</td></tr>" for k, v in pairs)
+    return f'<table class="facts-table"><tbody>{rows}</tbody></table>'
+
+
+def _safe_json(obj: Any) -> str:
+    """JSON for a ``<script type="application/json">`` block: no ``<``, ``>`` or ``&`` can end the block."""
+    text = obj if isinstance(obj, str) else json.dumps(obj)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _typed(values: Any, dtype: str = "f4") -> dict[str, Any]:
+    """A plotly.js typed-array spec ``{"dtype", "bdata"[, "shape"]}`` (little-endian, base64)."""
+    arr = np.ascontiguousarray(np.asarray(values, dtype=np.dtype(dtype).newbyteorder("<")))
+    spec: dict[str, Any] = {"dtype": dtype, "bdata": base64.b64encode(arr.tobytes()).decode("ascii")}
+    if arr.ndim > 1:
+        spec["shape"] = ", ".join(str(s) for s in arr.shape)
+    return spec
+
+
+class _Figures:
+    """Collects figures as (div id, JSON) pairs."""
+
+    def __init__(self) -> None:
+        self.blocks: list[str] = []
+        self.names: list[str] = []
+
+    def add(self, name: str, data: list[dict[str, Any]], layout: dict[str, Any], tall: bool = False) -> str:
+        target = f"fig-{name}"
+        base_layout = {
+            # template names are a plotly.py notion: plotly.js needs the template itself
+            "template": json.loads(_tpl("plotly_white")),
+            "margin": {"l": 70, "r": 30, "t": 40, "b": 50},
+            "legend": {"orientation": "h", "y": 1.08},
+            "hovermode": "closest",
+        }
+        base_layout.update(layout)
+        spec = {"data": data, "layout": base_layout, "config": _PLOT_CONFIG}
+        self.names.append(name)
+        self.blocks.append(
+            f'<script type="application/json" class="figure-data" data-target="{target}" data-name="{_esc(name)}">'
+            f"{_safe_json(spec)}</script>"
+        )
+        return f'<div id="{target}" class="plot{" tall" if tall else ""}"></div>'
+
+
+_TEMPLATE_CACHE: dict[str, str] = {}
+
+
+def _tpl(name: str) -> str:
+    if name not in _TEMPLATE_CACHE:
+        import plotly.graph_objects as go
+
+        _TEMPLATE_CACHE[name] = json.dumps(
+            json.loads(go.Figure(layout={"template": name}).to_json())["layout"]["template"]
+        )
+    return _TEMPLATE_CACHE[name]
+
+
+# ------------------------------------------------------------------------------------------- sections
+
+
+def _verdict(evaluation) -> tuple[str, str]:
+    s = evaluation.summary
+    k = N_PER_UM_PER_N_PER_MM
+    stats = (
+        f"cutting stiffness along the load min {s.k_min * k:.2f}, mean {s.k_mean * k:.2f}, max {s.k_max * k:.2f} N/µm"
+        if math.isfinite(s.k_mean)
+        else "no reachable cutting step"
+    )
+    if s.steps == 0:
+        return "info", "The program has no motion."
+    if s.unreachable_steps == 0:
+        return "ok", f"Reachable: all {s.steps:,} steps are inside every limit; {stats}."
+    first = min(s.violations, key=lambda v: v.first_step) if s.violations else None
+    where = f", first at NC line {first.first_line}" if first is not None else ""
+    return "bad", (
+        f"Not reachable: {s.unreachable_steps:,} of {s.steps:,} steps break a limit in "
+        f"{len(s.violations)} violation run(s){where}; {stats}."
+    )
+
+
+def _machine_facts(machine, evaluation) -> list[tuple[str, Any]]:
+    law = machine.strut_law
+    if law.kind == "linear":
+        law_text = f"linear: {law.k1:,.0f} N/mm at {law.L1:g} mm, {law.k2:,.0f} N/mm at {law.L2:g} mm"
+    else:
+        law_text = f"constant {law.k1:,.0f} N/mm"
+    rng = lambda a: f"{np.min(a):g}" if np.ptp(a) == 0 else f"{np.min(a):g}–{np.max(a):g}"  # noqa: E731
+    facts = [
+        ("name", machine.name),
+        ("file", machine.source or "–"),
+        ("strut stiffness law", law_text),
+        ("strut length limits [mm]", f"{rng(machine.length_min)} … {rng(machine.length_max)}"),
+        ("strut diameter [mm]", machine.strut_diameter),
+        (
+            "joint angle limits [deg]",
+            f"base {rng(machine.base_max_angle * DEG_PER_RAD)}, "
+            f"platform {rng(machine.platform_max_angle * DEG_PER_RAD)}",
+        ),
+        ("max condition number", machine.max_condition_number),
+        ("platform element stiffness [N/mm]", machine.platform_element_stiffness),
+        ("rapid [mm/min]", machine.rapid_mm_per_min),
+    ]
+    if evaluation is not None:
+        facts.insert(2, ("stiffness model", evaluation.model))
+    return facts
+
+
+def _program_facts(program_run, evaluation) -> list[tuple[str, Any]]:
+    facts: list[tuple[str, Any]] = []
+    tp = evaluation.toolpath if evaluation is not None else (program_run.toolpath if program_run else None)
+    if program_run is not None:
+        facts.append(("file", program_run.path))
+        facts.append(("moves", len(program_run.moves)))
+        facts.append(("NC comments", len(program_run.moves.comments)))
+        tools = sorted({int(t) for t in np.unique(program_run.moves.tool)} - {0})
+        if tools:
+            facts.append(("tools", ", ".join(f"T{t}" for t in tools)))
+    elif tp is not None and tp.source:
+        facts.append(("file", tp.source))
+    if tp is not None:
+        facts.append(("steps", len(tp)))
+        facts.append(("cutting steps", int(np.count_nonzero(tp.cutting))))
+        if len(tp):
+            facts.append(("NC lines", f"{int(tp.line.min())}–{int(tp.line.max())}"))
+            facts.append(("machining time [s]", float(tp.t[-1])))
+    if evaluation is not None:
+        p = evaluation.placement
+        facts.append(
+            ("placement (work zero, machine frame)", f"x {p.x:g}, y {p.y:g}, z {p.z:g} mm, c {p.c * DEG_PER_RAD:g} deg")
+        )
+        facts.append(("load", evaluation.load.describe()))
+        if evaluation.force_N is not None:
+            facts.append(("force [N]", evaluation.force_N))
+    return facts
+
+
+def _summary_facts(evaluation) -> list[tuple[str, Any]]:
+    s = evaluation.summary
+    k = N_PER_UM_PER_N_PER_MM
+    rows = [
+        ("k along load, min [N/µm]", s.k_min * k),
+        ("k along load, mean [N/µm]", s.k_mean * k),
+        ("k along load, max [N/µm]", s.k_max * k),
+        ("k along load, range [N/µm]", s.k_range * k),
+        ("k along load, std [N/µm]", s.k_std * k),
+        ("weakest k, min [N/µm]", s.weakest_k_min * k),
+        ("unreachable steps", s.unreachable_steps),
+        ("violation runs", len(s.violations)),
+    ]
+    if evaluation.force_N is not None:
+        rows.append(("max deflection along load [µm]", s.max_deflection_um))
+    return rows
+
+
+def _nc_source(program_run) -> list[str] | None:
+    if program_run is None:
+        return None
+    try:
+        return Path(program_run.path).read_text(encoding="utf-8", errors="replace").splitlines()
+    except OSError:
+        return None
+
+
+def _nc_text(lines: list[str] | None, line: int) -> str:
+    if lines is None or not 1 <= line <= len(lines):
+        return ""
+    text = lines[line - 1].strip()
+    return text if len(text) <= 160 else text[:157] + "..."
+
+
+def _stride(n: int, limit: int) -> int:
+    return max(1, math.ceil(n / limit))
+
+
+def _path_figures(figs: _Figures, evaluation) -> list[str]:
+    tp = evaluation.toolpath
+    n = len(tp)
+    if n == 0:
+        return ["<p>No steps.</p>"]
+    k = N_PER_UM_PER_N_PER_MM
+    st = _stride(n, MAX_SERIES_POINTS)
+    k_load = finite_or_nan(evaluation.k_load * k)[::st]
+    k_min = finite_or_nan(evaluation.k_min * k)[::st]
+    cutting = np.asarray(tp.cutting)[::st]
+    # one trace per figure carries the NC line and time (hover is unified over x, so every trace's value shows
+    # beside them): repeating them on every trace would double the data of a long program
+    custom = _typed(np.stack([tp.line[::st], tp.t[::st]], axis=1), "f4")
+    series = [
+        ("weakest k", k_min, "#d62728", 1.0, True),
+        ("k along load, cutting", np.where(cutting, k_load, np.nan), "#1f77b4", 1.5, True),
+        # rapids often run along Z, where the hexapod is two to three times stiffer: hidden at first so the
+        # axis shows the cutting range (one click on the legend shows them)
+        ("k along load, rapid", np.where(cutting, np.nan, k_load), "#b0b0b0", 1.0, "legendonly"),
+    ]
+    data = []
+    for i, (name, values, colour, width, visible) in enumerate(series):
+        trace = {
+            "type": "scattergl",
+            "mode": "lines",
+            "name": name,
+            "x0": 0,
+            "dx": st,
+            "y": _typed(values),
+            "hovertemplate": "%{y:.3f} N/µm",
+            "line": {"color": colour, "width": width},
+            "visible": visible,
+        }
+        if i == 0:
+            trace["customdata"] = custom
+            trace["hovertemplate"] = "%{y:.3f} N/µm (NC line %{customdata[0]}, t %{customdata[1]:.2f} s)"
+        data.append(trace)
+    note = f" (every {st}th step)" if st > 1 else ""
+    html_parts = [
+        "<h2>Stiffness along the path</h2>",
+        f'<p class="note">Per step{note}; drag to zoom, double-click to reset. Gaps: no stiffness '
+        "(unreachable or singular step) or the other kind of move.</p>",
+        figs.add(
+            "stiffness",
+            data,
+            {
+                "xaxis": {"title": {"text": "step"}},
+                "yaxis": {"title": {"text": "stiffness [N/µm]"}},
+                "hovermode": "x unified",
+            },
+        ),
+    ]
+
+    # 3D path coloured by stiffness: the colour scale spans the cutting steps; rapids are a thin grey line
+    s3 = _stride(n, MAX_3D_POINTS)
+    xyz = evaluation.poses[::s3, :3]
+    colour = finite_or_nan(evaluation.k_load[::s3] * k)
+    cut3 = np.asarray(tp.cutting)[::s3]
+    finite = colour[np.isfinite(colour) & cut3]
+    cmin, cmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    lines3 = tp.line[::s3]
+    cut_xyz = np.where(cut3[:, None], xyz, np.nan)
+    # a rapid's trace keeps the cutting step before it, so the rapid line starts where the cut ended
+    keep_rapid = ~cut3 | np.concatenate([~cut3[1:], [False]])
+    rapid_xyz = np.where(keep_rapid[:, None], xyz, np.nan)
+    data3d = [
+        {
+            "type": "scatter3d",
+            "mode": "lines",
+            "name": "cutting",
+            "x": _typed(cut_xyz[:, 0]),
+            "y": _typed(cut_xyz[:, 1]),
+            "z": _typed(cut_xyz[:, 2]),
+            "line": {
+                "color": _typed(np.where(np.isfinite(colour), colour, cmin)),
+                "colorscale": "Viridis",
+                "cmin": cmin,
+                "cmax": cmax,
+                "width": 5,
+                "colorbar": {"title": {"text": "k along load [N/µm]"}},
+            },
+            # plotly.js cannot draw a legend symbol for a colour-scaled 3D line (it logs "Invalid color
+            # specifier"); the colour bar says what the colour is
+            "showlegend": False,
+            "customdata": _typed(np.stack([lines3, colour], axis=1)),
+            "hovertemplate": "x %{x:.2f}<br>y %{y:.2f}<br>z %{z:.2f} mm<br>NC line %{customdata[0]}"
+            "<br>k %{customdata[1]:.3f} N/µm<extra></extra>",
+        },
+        {
+            "type": "scatter3d",
+            "mode": "lines",
+            "name": "rapid",
+            "x": _typed(rapid_xyz[:, 0]),
+            "y": _typed(rapid_xyz[:, 1]),
+            "z": _typed(rapid_xyz[:, 2]),
+            "line": {"color": "#a0a0a0", "width": 2},
+            "customdata": _typed(lines3),
+            "hovertemplate": "rapid, NC line %{customdata}<extra></extra>",
+        },
+    ]
+    bad = ~np.asarray(evaluation.reachable)[::s3]
+    if bad.any():
+        data3d.append(
+            {
+                "type": "scatter3d",
+                "mode": "markers",
+                "name": "unreachable",
+                "x": _typed(xyz[bad, 0]),
+                "y": _typed(xyz[bad, 1]),
+                "z": _typed(xyz[bad, 2]),
+                "marker": {"color": "#d62728", "size": 2},
+            }
+        )
+    note3 = f" (every {s3}th step)" if s3 > 1 else ""
+    html_parts += [
+        "<h2>Tool path, coloured by stiffness along the load</h2>",
+        f'<p class="note">Controlled point in the machine frame [mm]{note3}; unreachable steps in red '
+        "(with no stiffness, they take the lowest colour of the scale); rapids in grey.</p>",
+        figs.add(
+            "path3d",
+            data3d,
+            {
+                "scene": {
+                    "aspectmode": "data",
+                    "camera": {"eye": {"x": 1.5, "y": -1.5, "z": 1.1}},
+                    "xaxis": {"title": {"text": "x [mm]"}},
+                    "yaxis": {"title": {"text": "y [mm]"}},
+                    "zaxis": {"title": {"text": "z [mm]"}},
+                },
+                "margin": {"l": 0, "r": 0, "t": 30, "b": 0},
+            },
+            tall=True,
+        ),
+    ]
+
+    # margins
+    palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#d62728"]
+    mdata: list[dict[str, Any]] = []
+    lines_only = _typed(tp.line[::st], "f4")
+    for kind, colour_ in zip(CONSTRAINT_KINDS, palette, strict=True):
+        values = evaluation.constraints.get(f"margin_{kind}")
+        if values is None:
+            continue
+        mdata.append(
+            {
+                "type": "scattergl",
+                "mode": "lines",
+                "name": kind,
+                "x0": 0,
+                "dx": st,
+                "y": _typed(finite_or_nan(np.asarray(values, dtype=float)[::st])),
+                "hovertemplate": "%{y:.4f}",
+                "line": {"color": colour_, "width": 1.2},
+            }
+        )
+        if len(mdata) == 1:
+            mdata[0]["customdata"] = lines_only
+            mdata[0]["hovertemplate"] = "%{y:.4f} (NC line %{customdata})"
+    html_parts += [
+        "<h2>Constraint margins along the path</h2>",
+        '<p class="note">Unit-free, 1 far inside, 0 at the limit, negative outside (see '
+        "<code>machine/constraints.py</code>); a singular pose has no margin (gap).</p>",
+        figs.add(
+            "margins",
+            mdata,
+            {
+                "xaxis": {"title": {"text": "step"}},
+                "yaxis": {"title": {"text": "margin [-]"}},
+                "hovermode": "x unified",
+                "shapes": [
+                    {"type": "line", "xref": "paper", "x0": 0, "x1": 1, "y0": 0, "y1": 0, "line": {"color": "#900"}}
+                ],
+            },
+        ),
+    ]
+    return html_parts
+
+
+def _violations_section(evaluation, nc_lines) -> list[str]:
+    s = evaluation.summary
+    parts = ["<h2>Violations</h2>"]
+    if not s.violations:
+        parts.append("<p>None: every step is inside every limit.</p>")
+    else:
+        rows = [
+            (
+                v.kind,
+                v.detail,
+                v.first_line if v.first_line == v.last_line else f"{v.first_line}–{v.last_line}",
+                f"{v.first_step}–{v.last_step}",
+                v.steps,
+                v.worst_value,
+                v.limit,
+                v.unit,
+                _nc_text(nc_lines, v.first_line),
+            )
+            for v in s.violations
+        ]
+        parts.append(
+            _table(
+                ["kind", "what", "NC lines", "steps", "count", "worst", "limit", "unit", "NC text (first line)"],
+                rows,
+                numeric=[False, False, False, False, True, True, True, False, False],
+            )
+        )
+    if s.weakest_lines:
+        k = N_PER_UM_PER_N_PER_MM
+        parts.append("<h2>Weakest NC lines</h2>")
+        parts.append(
+            _table(
+                ["NC line", "lowest k along load [N/µm]", "NC text"],
+                [(line, float(val * k), _nc_text(nc_lines, line)) for line, val in s.weakest_lines],
+                numeric=[True, True, False],
+            )
+        )
+    return parts
+
+
+def _comments_section(program_run) -> list[str]:
+    comments = program_run.moves.comments
+    if not comments:
+        return []
+    shown = comments[:MAX_COMMENTS]
+    more = f" (first {MAX_COMMENTS} of {len(comments)})" if len(comments) > MAX_COMMENTS else ""
+    rows = "".join(f'<tr><td class="num">{int(line)}</td><td class="nc">{_esc(text)}</td></tr>' for line, text in shown)
+    return [
+        f"<h2>NC comments</h2><details><summary>{len(comments)} comment(s){_esc(more)}</summary>",
+        f"<table><thead><tr><th>line</th><th>comment</th></tr></thead><tbody>{rows}</tbody></table></details>",
+    ]
+
+
+def _placement_section(figs: _Figures, ranking) -> list[str]:
+    import pandas as pd
+
+    if not isinstance(ranking, pd.DataFrame):
+        raise TypeError(f"placement must be a pandas DataFrame, got {type(ranking).__name__}")
+    parts = ["<h2>Placement ranking</h2>"]
+    cols = [str(c) for c in ranking.columns]
+    if {"x", "y", "objective"} <= set(cols) and len(ranking):
+        obj = np.asarray(ranking["objective"], dtype=float)
+        parts.append(
+            figs.add(
+                "placement",
+                [
+                    {
+                        "type": "scatter",
+                        "mode": "markers",
+                        "name": "candidates",
+                        "x": _typed(np.asarray(ranking["x"], dtype=float)),
+                        "y": _typed(np.asarray(ranking["y"], dtype=float)),
+                        "marker": {
+                            "color": _typed(finite_or_nan(obj)),
+                            "colorscale": "Viridis",
+                            "size": 9,
+                            "colorbar": {"title": {"text": "objective"}},
+                        },
+                        "customdata": _typed(np.arange(1, len(ranking) + 1), "i4"),
+                        "hovertemplate": "rank %{customdata}<br>x %{x:.1f}<br>y %{y:.1f} mm<br>"
+                        "objective %{marker.color:.4g}<extra></extra>",
+                    },
+                    {
+                        "type": "scatter",
+                        "mode": "markers",
+                        "name": "best",
+                        "x": [float(ranking["x"].iloc[0])],
+                        "y": [float(ranking["y"].iloc[0])],
+                        "marker": {"symbol": "star", "size": 18, "color": "#d62728"},
+                    },
+                ],
+                {
+                    "xaxis": {"title": {"text": "work zero x [mm]"}},
+                    "yaxis": {"title": {"text": "work zero y [mm]"}, "scaleanchor": "x"},
+                },
+            )
+        )
+    parts.append(_frame_table(ranking))
+    return parts
+
+
+def _frame_table(frame) -> str:
+    shown = frame.head(MAX_TABLE_ROWS)
+    more = f'<p class="note">First {MAX_TABLE_ROWS} of {len(frame)} rows.</p>' if len(frame) > MAX_TABLE_ROWS else ""
+    rows = []
+    for rec in shown.itertuples(index=False, name=None):
+        rows.append([v.item() if isinstance(v, np.generic) else v for v in rec])
+    return _table([str(c) for c in frame.columns], rows) + more
+
+
+def _map_section(figs: _Figures, maps) -> list[str]:
+    if isinstance(maps, dict):
+        maps = [maps]
+    parts = ["<h2>Stiffness maps</h2>"]
+    for i, m in enumerate(maps):
+        try:
+            x = np.asarray(m["x"], dtype=float).ravel()
+            y = np.asarray(m["y"], dtype=float).ravel()
+            k = np.asarray(m["k"], dtype=float)
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"stiffness_map[{i}]: needs 'x', 'y' and 'k' arrays ({exc})") from None
+        if k.shape != (y.size, x.size):
+            raise ValueError(f"stiffness_map[{i}]: 'k' must have shape (ny, nx) = ({y.size}, {x.size}), got {k.shape}")
+        z = m.get("z")
+        load = m.get("load", "")
+        heading = m.get("title") or (f"z = {_fmt(float(z))} mm" if z is not None else f"map {i + 1}")
+        ku = finite_or_nan(k * N_PER_UM_PER_N_PER_MM)
+        parts.append(f"<h3>{_esc(heading)}{' · load ' + _esc(load) if load else ''}</h3>")
+        finite = ku[np.isfinite(ku)]
+        if finite.size:
+            parts.append(
+                f'<p class="note">k from {finite.min():.2f} to {finite.max():.2f} N/µm, mean {finite.mean():.2f}; '
+                f"blank: unreachable.</p>"
+            )
+        parts.append(
+            figs.add(
+                f"map{i}",
+                [
+                    {
+                        "type": "contour",
+                        "x": _typed(x),
+                        "y": _typed(y),
+                        "z": _typed(ku),
+                        "colorscale": "Viridis",
+                        "contours": {"coloring": "heatmap", "showlabels": True},
+                        "colorbar": {"title": {"text": "k [N/µm]"}},
+                        "hovertemplate": "x %{x:.1f}<br>y %{y:.1f} mm<br>k %{z:.3f} N/µm<extra></extra>",
+                    }
+                ],
+                {
+                    "xaxis": {"title": {"text": "x [mm]"}},
+                    "yaxis": {"title": {"text": "y [mm]"}, "scaleanchor": "x"},
+                },
+                tall=True,
+            )
+        )
+    return parts
+
+
+def _slice_boundary(sl) -> tuple[float, np.ndarray, float]:
+    """``(z, boundary (K, 2), area)`` of a slice given as a dict or a WorkspaceSlice-like object."""
+    get = (lambda k, d=None: sl.get(k, d)) if isinstance(sl, dict) else (lambda k, d=None: getattr(sl, k, d))
+    z = float(get("z"))
+    area = float(get("area", math.nan) if get("area", None) is not None else math.nan)
+    boundary = get("boundary")
+    if boundary is None and get("crossings") is not None:
+        gamma = np.asarray(get("gamma"), dtype=float)
+        cx, cy = get("centre", (0.0, 0.0))
+        rho = np.array([float(c[-1]) if len(c) else np.nan for c in get("crossings")])
+        ok = np.isfinite(rho)
+        boundary = np.stack([cx + rho[ok] * np.cos(gamma[ok]), cy + rho[ok] * np.sin(gamma[ok])], axis=1)
+        if len(boundary):
+            boundary = np.vstack([boundary, boundary[:1]])
+    b = np.asarray(boundary if boundary is not None else np.zeros((0, 2)), dtype=float).reshape(-1, 2)
+    return z, b, area
+
+
+def _workspace_section(figs: _Figures, ws) -> list[str]:
+    import pandas as pd
+
+    parts = ["<h2>Workspace</h2>"]
+    if isinstance(ws, pd.DataFrame):
+        numeric = [c for c in ws.columns[1:] if pd.api.types.is_numeric_dtype(ws[c])]
+        if len(ws.columns) and numeric:
+            x = np.asarray(ws[ws.columns[0]], dtype=float)
+            data = [
+                {"type": "scatter", "mode": "lines+markers", "name": str(c), "x": _typed(x),
+                 "y": _typed(finite_or_nan(np.asarray(ws[c], dtype=float)))}
+                for c in numeric
+            ]  # fmt: skip
+            parts.append('<p class="note">Sweep: each column against the first.</p>')
+            parts.append(figs.add("sweep", data, {"xaxis": {"title": {"text": str(ws.columns[0])}}}))
+        parts.append(_frame_table(ws))
+        return parts
+    get = (lambda k, d=None: ws.get(k, d)) if isinstance(ws, dict) else (lambda k, d=None: getattr(ws, k, d))
+    volume = get("volume")
+    facts = [("volume [mm³]", float(volume) if volume is not None else math.nan)]
+    if volume is not None:
+        facts.append(("volume [m³]", float(volume) * 1e-9))
+    for key in ("z_min", "z_max"):
+        if get(key) is not None:
+            facts.append((f"{key} [mm]", float(get(key))))
+    if isinstance(get("method"), str):
+        facts.append(("method", get("method")))
+    slices = [_slice_boundary(s) for s in (get("slices") or [])]
+    facts.append(("slices", len(slices)))
+    parts.append(_facts(facts))
+    if slices:
+        zs = np.array([s[0] for s in slices])
+        zlo, zhi = float(zs.min()), float(zs.max())
+        from gcode_stiffness.output._common import colormap
+
+        rgba = colormap(zs, zlo, zhi)
+        data = []
+        for (z, b, _area), c in zip(slices, rgba, strict=True):
+            if not len(b):
+                continue
+            data.append(
+                {
+                    "type": "scatter",
+                    "mode": "lines",
+                    "name": f"z = {z:g} mm",
+                    "x": _typed(b[:, 0]),
+                    "y": _typed(b[:, 1]),
+                    "line": {"color": f"rgb({c[0]},{c[1]},{c[2]})", "width": 1.5},
+                }
+            )
+        parts.append('<p class="note">Cross-sections of the reachable workspace (outer boundaries).</p>')
+        parts.append(
+            figs.add(
+                "workspace",
+                data,
+                {
+                    "xaxis": {"title": {"text": "x [mm]"}},
+                    "yaxis": {"title": {"text": "y [mm]"}, "scaleanchor": "x"},
+                    "legend": {"orientation": "v"},
+                },
+                tall=True,
+            )
+        )
+        areas = np.array([s[2] for s in slices])
+        if np.isfinite(areas).any():
+            parts.append(
+                figs.add(
+                    "workspace_area",
+                    [
+                        {
+                            "type": "scatter",
+                            "mode": "lines+markers",
+                            "name": "area",
+                            "x": _typed(zs),
+                            "y": _typed(areas * 1e-6),
+                        }
+                    ],
+                    {"xaxis": {"title": {"text": "z [mm]"}}, "yaxis": {"title": {"text": "slice area [m²]"}}},
+                )
+            )
+    return parts
+
+
+# ------------------------------------------------------------------------------------------- page
+
+
+def render_html_report(
+    *,
+    evaluation=None,
+    machine=None,
+    program_run=None,
+    placement=None,
+    stiffness_map=None,
+    workspace=None,
+    title: str | None = None,
+) -> str:
+    """The report page as a string (arguments as :func:`write_html_report`)."""
+    import plotly
+    import plotly.offline
+
+    if evaluation is None and program_run is not None:
+        evaluation = program_run.evaluation
+    figs = _Figures()
+    body: list[str] = []
+    if title is None:
+        source = program_run.path if program_run is not None else (evaluation.toolpath.source if evaluation else None)
+        title = f"gcode-stiffness: {Path(source).name}" if source else "gcode-stiffness report"
+    body.append(f"<h1>{_esc(title)}</h1>")
+    body.append('<div id="js-error"></div>')
+    if evaluation is not None:
+        cls, text = _verdict(evaluation)
+        body.append(f'<div class="verdict {cls}" id="verdict">{_esc(text)}</div>')
+    facts = []
+    if machine is not None:
+        facts.append(f"<div><h2>Machine</h2>{_facts(_machine_facts(machine, evaluation))}</div>")
+    if program_run is not None or evaluation is not None:
+        facts.append(f"<div><h2>Program</h2>{_facts(_program_facts(program_run, evaluation))}</div>")
+    if evaluation is not None:
+        facts.append(f"<div><h2>Summary</h2>{_facts(_summary_facts(evaluation))}</div>")
+    if facts:
+        body.append(f'<div class="facts">{"".join(facts)}</div>')
+    if evaluation is not None:
+        nc_lines = _nc_source(program_run)
+        body += _path_figures(figs, evaluation)
+        body += _violations_section(evaluation, nc_lines)
+    if program_run is not None:
+        body += _comments_section(program_run)
+    if placement is not None:
+        body += _placement_section(figs, placement)
+    if stiffness_map is not None:
+        body += _map_section(figs, stiffness_map)
+    if workspace is not None:
+        body += _workspace_section(figs, workspace)
+    body.append(
+        f'<p class="note">Made by gcode-stiffness with plotly.js {_esc(_plotlyjs_version())} '
+        f"(plotly.py {_esc(plotly.__version__)}), inlined: this file needs no network.</p>"
+    )
+
+    blocks = figs.blocks
+    scripts = [_ERROR_HOOK, plotly.offline.get_plotlyjs(), _RENDER] if blocks else [_ERROR_HOOK]
+    hashes = " ".join(f"'sha256-{base64.b64encode(hashlib.sha256(s.encode()).digest()).decode()}'" for s in scripts)
+    # plotly.js needs eval for its WebGL shader compiler (regl) and inline styles for its SVG
+    csp = (
+        f"default-src 'none'; script-src {hashes} 'unsafe-eval'; style-src 'unsafe-inline'; "
+        "img-src data: blob:; font-src data:; worker-src blob:; connect-src 'none'; form-action 'none'; "
+        "base-uri 'none'"
+    )
+    head_scripts = "".join(f"<script>{s}</script>" for s in scripts[:2])
+    tail = f"<script>{scripts[2]}</script>" if blocks else ""
+    return (
+        "<!DOCTYPE html>\n"
+        '<html lang="en"><head><meta charset="utf-8">'
+        f'<meta http-equiv="Content-Security-Policy" content="{_esc(csp)}">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f'<meta name="generator" content="gcode-stiffness"><title>{_esc(title)}</title>'
+        f"<style>{_CSS}</style>{head_scripts}</head><body>"
+        + "\n".join(body)
+        + "\n"
+        + "\n".join(blocks)
+        + tail
+        + "</body></html>\n"
+    )
+
+
+def _plotlyjs_version() -> str:
+    import plotly.offline
+
+    js = plotly.offline.get_plotlyjs()
+    marker = 'version:"'
+    i = js.find(marker)
+    return js[i + len(marker) : js.find('"', i + len(marker))] if i >= 0 else "?"
+
+
+def write_html_report(
+    path: str | os.PathLike[str],
+    *,
+    evaluation=None,
+    machine=None,
+    program_run=None,
+    placement=None,
+    stiffness_map=None,
+    workspace=None,
+    title: str | None = None,
+) -> Path:
+    """Write the self-contained HTML report (sections and input shapes: module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.html`` file; written to a temporary file in the same folder and renamed (atomic).
+    evaluation : Evaluation, optional
+        Per-step results (:func:`gcode_stiffness.evaluate.evaluate`); default ``program_run.evaluation``.
+    machine : MachineSpec, optional
+        For the machine facts.
+    program_run : ProgramRun, optional
+        The program (path, moves with their NC comments); its NC text is quoted beside violations.
+    placement : pandas.DataFrame, optional
+        Candidate placement ranking.
+    stiffness_map : dict or list of dict, optional
+        Stiffness map(s) over a plane.
+    workspace : dict, WorkspaceResult-like, or pandas.DataFrame, optional
+        Workspace cross-sections and volume, or a sweep.
+    title : str, optional
+        Page title (default from the program's file name).
+
+    Returns
+    -------
+    Path
+        The written file.
+
+    Raises
+    ------
+    UsageError
+        When the target folder does not exist.
+    ValueError, TypeError
+        When an optional section's data has the wrong shape or type (the message names the section).
+    """
+    page = render_html_report(
+        evaluation=evaluation,
+        machine=machine,
+        program_run=program_run,
+        placement=placement,
+        stiffness_map=stiffness_map,
+        workspace=workspace,
+        title=title,
+    )
+    return write_atomic(path, lambda tmp: tmp.write_text(page, encoding="utf-8"))

@@ -1,0 +1,365 @@
+"""Write an evaluated tool path as a rerun recording (``.rrd``): the hexapod moving along the NC program.
+
+Open the file with ``rerun FILE.rrd`` (native viewer) or ``rerun FILE.rrd --web-viewer``; the default
+blueprint stored in the file lays out a 3D view of the machine, time series and the violation log, with the
+time panel on the ``step`` timeline.
+
+Timelines
+---------
+``step``
+    Sequence: the step index of the interpolated tool path, 0 … N−1.
+``machining_time``
+    Duration: the time at the step since the program start [s] (``Toolpath.t``; rapids at the rapid rate).
+
+Entities (all positions in the machine frame [mm]; view coordinates right-handed, Z up)
+-----------------------------------------------------------------------------------------
+``/machine/base_joints``                 static ``Points3D``: the six base joints.
+``/machine/toolpath``                    static ``LineStrips3D``: the path of the controlled point, one segment
+                                         per step, coloured by the stiffness along the load (viridis from the
+                                         lowest to the highest finite value; grey where there is none).
+``/machine/platform``                    ``Transform3D`` per step (``platform2machine``) and static axes.
+``/machine/platform/joints``             static ``Points3D``: the platform joints in the platform frame.
+``/machine/platform/plate``              static ``LineStrips3D``: the joint hexagon, joint-to-tip spokes.
+``/machine/platform/tool_tip``           static ``Points3D``: the controlled point in the platform frame.
+``/machine/struts``                      ``LineStrips3D`` per step: six base-to-platform-joint lines, coloured
+                                         by the axial force per newton of load (``strut_colour="load"``, blue
+                                         compression, red tension) or by the strut stiffness
+                                         (``strut_colour="stiffness"``, viridis).
+``/metrics/stiffness``                   ``Scalars`` per step, two series: stiffness along the load and the
+                                         weakest-direction stiffness [N/µm].
+``/metrics/margins``                     ``Scalars`` per step, one series per constraint kind in the order of
+                                         ``CONSTRAINT_KINDS`` (unit-free, > 0 inside; −∞ at a singularity is
+                                         logged as NaN).
+``/metrics/strut_lengths``               ``Scalars`` per step, six series [mm].
+``/metrics/strut_force_per_N``           ``Scalars`` per step, six series: axial strut force for a 1 N load
+                                         along the load direction at the tool tip [N/N] (tension > 0).
+``/program/nc_line``                     ``Scalars`` per step: the NC line the step belongs to.
+``/log/violations``                      ``TextLog`` (WARN) at the first step of each violation run, with its
+                                         NC lines (``Violation.describe()``).
+``/log/summary``                         ``TextLog`` (INFO) at step 0: the verdict and cutting statistics.
+``/meta``                                static ``AnyValues``: machine, program, model, load.
+
+Series that share a view share an entity (one row of several scalars per step): each per-step entity
+costs about 24 bytes a row in row ids and time columns, so this keeps a 100,000-step file near 30 MB.
+Everything per step goes in with one ``send_columns`` call per entity (struts in batches of
+:data:`STRUT_BATCH` steps, which keeps ``rerun rrd verify`` fast), so 100,000 steps log in about a second.
+
+Notes
+-----
+Strut forces. The strut Jacobian ``J`` (rows ``[u_iᵀ, (r_i × u_i)ᵀ]`` at the controlled point) maps strut
+tensions ``f`` to the wrench at the controlled point, ``w = Jᵀ f`` (Clinton et al. 1996, eq. 14 in the
+rigid-platform limit). A unit load along ``d`` at the tool tip ``p = c − ℓ·a`` (``ℓ`` the tool length in force,
+``a`` the spindle axis) is the wrench ``[d; (p − c) × d]`` at ``c``, hence ``f = J⁻ᵀ [d; −ℓ a × d]``.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gcode_stiffness.evaluate import Evaluation
+from gcode_stiffness.frames import rotation_matrix
+from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
+from gcode_stiffness.machine.kinematics import inverse_kinematics, solve_batched, strut_jacobian
+from gcode_stiffness.machine.spec import MachineSpec
+from gcode_stiffness.output._common import (
+    BLUE_GREY_RED,
+    VIRIDIS,
+    colormap,
+    finite_or_nan,
+    finite_range,
+    write_atomic,
+)
+from gcode_stiffness.units import N_PER_UM_PER_N_PER_MM
+
+log = logging.getLogger(__name__)
+
+#: Steps per ``send_columns`` call for the struts.
+STRUT_BATCH = 2048
+
+#: Timeline names.
+STEP_TIMELINE = "step"
+TIME_TIMELINE = "machining_time"
+
+STRUT_COLOURS = ("load", "stiffness")
+
+
+@dataclass(frozen=True)
+class RerunWritten:
+    """What :func:`write_rerun` wrote.
+
+    Attributes
+    ----------
+    path : Path
+    steps : int
+    size_bytes : int
+    viewer_started : bool
+        A viewer process was started on the file (``spawn=True`` and a viewer and a display were found).
+    """
+
+    path: Path
+    steps: int
+    size_bytes: int
+    viewer_started: bool
+
+
+def strut_forces_per_unit_load(machine: MachineSpec, evaluation: Evaluation) -> NDArray[np.float64]:
+    """Axial strut force for a 1 N load along the load direction at the tool tip (module Notes).
+
+    Returns
+    -------
+    ndarray, shape (N, 6)
+        Tension positive [N/N]; NaN at singular poses or where the load direction is undefined.
+    """
+    poses = evaluation.poses
+    n = poses.shape[0]
+    if n == 0:
+        return np.zeros((0, 6))
+    jac = strut_jacobian(machine, poses)
+    d = evaluation.load_dirs
+    axis = rotation_matrix(poses[:, 3], poses[:, 4], poses[:, 5]) @ np.asarray(machine.spindle_axis, dtype=float)
+    tool_length = np.asarray(evaluation.toolpath.tool_length, dtype=float).reshape(n)
+    wrench = np.concatenate([d, np.cross(-tool_length[:, None] * axis, d)], axis=1)
+    forces, _ = solve_batched(np.swapaxes(jac, 1, 2), wrench)
+    return forces
+
+
+def _quaternions_xyzw(rot: NDArray[np.float64]) -> NDArray[np.float64]:
+    from scipy.spatial.transform import Rotation
+
+    q = np.zeros((rot.shape[0], 4))
+    q[:, 3] = 1.0
+    ok = np.all(np.isfinite(rot), axis=(1, 2))
+    if ok.any():
+        q[ok] = Rotation.from_matrix(rot[ok]).as_quat()  # scalar-last (x, y, z, w), rerun's order
+    return q
+
+
+def _blueprint():
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="/machine", name="Hexapod"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/metrics/stiffness", name="Stiffness [N/µm]"),
+                rrb.TimeSeriesView(origin="/metrics/margins", name="Constraint margins"),
+                rrb.TimeSeriesView(origin="/metrics/strut_lengths", name="Strut lengths [mm]"),
+                rrb.TextLogView(origin="/log", name="Violations"),
+            ),
+            column_shares=[3, 2],
+        ),
+        rrb.TimePanel(timeline=STEP_TIMELINE),
+        collapse_panels=False,
+    )
+
+
+def _log_recording(rec, evaluation: Evaluation, machine: MachineSpec, strut_colour: str) -> None:
+    import rerun as rr
+
+    tp = evaluation.toolpath
+    n = len(tp)
+    steps = np.arange(n, dtype=np.int64)
+    t = np.asarray(tp.t, dtype=float)
+    index = [rr.TimeColumn(STEP_TIMELINE, sequence=steps), rr.TimeColumn(TIME_TIMELINE, duration=t)]
+    s = evaluation.summary
+
+    rec.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    rec.log(
+        "/meta",
+        rr.AnyValues(
+            machine=machine.name,
+            machine_file=str(machine.source or ""),
+            program=str(tp.source or ""),
+            model=evaluation.model,
+            load=evaluation.load.describe(),
+            steps=n,
+            stiffness_unit="N/um",
+            length_unit="mm",
+        ),
+        static=True,
+    )
+
+    # --- the machine
+    rec.log("/machine/base_joints", rr.Points3D(machine.base_joints, radii=25.0, colors=[90, 90, 90]), static=True)
+    pj = np.asarray(machine.platform_joints, dtype=float)
+    tip = np.asarray(machine.tool_tip, dtype=float)
+    rec.log("/machine/platform", rr.TransformAxes3D(axis_length=150.0), static=True)
+    rec.log("/machine/platform/joints", rr.Points3D(pj, radii=18.0, colors=[200, 120, 30]), static=True)
+    rec.log("/machine/platform/tool_tip", rr.Points3D([tip], radii=10.0, colors=[230, 30, 30]), static=True)
+    order = np.argsort(np.arctan2(pj[:, 1], pj[:, 0]))  # the plate outline joins neighbours in angle
+    hexagon = np.vstack([pj[order], pj[order[:1]]])
+    spokes = [np.stack([p, tip]) for p in pj]
+    plate = rr.LineStrips3D([hexagon, *spokes], radii=4.0, colors=[200, 120, 30])
+    rec.log("/machine/platform/plate", plate, static=True)
+
+    if n == 0:
+        return
+    xyz = evaluation.poses[:, :3]
+    k_um = evaluation.k_load * N_PER_UM_PER_N_PER_MM
+    lo, hi = finite_range(k_um)
+    if n > 1:
+        segments = np.stack([xyz[:-1], xyz[1:]], axis=1)
+        colours = colormap(k_um[1:], lo, hi)  # a segment belongs to the step it ends at
+        rec.log("/machine/toolpath", rr.LineStrips3D(segments, radii=1.5, colors=colours), static=True)
+
+    st = inverse_kinematics(machine, evaluation.poses)
+    rec.send_columns(
+        "/machine/platform",
+        index,
+        rr.Transform3D.columns(translation=st.platform_origin_in_machine, quaternion=_quaternions_xyzw(st.rotation)),
+    )
+
+    forces = strut_forces_per_unit_load(machine, evaluation)
+    if strut_colour == "load":
+        fmax = float(np.nanmax(np.abs(forces))) if np.isfinite(forces).any() else 1.0
+        strut_rgba = colormap(forces, -fmax, fmax, BLUE_GREY_RED)
+    else:
+        ks = machine.strut_law.stiffness(evaluation.lengths)
+        strut_rgba = colormap(ks, *finite_range(ks), VIRIDIS)
+    base = np.broadcast_to(np.asarray(machine.base_joints, dtype=float), (n, 6, 3))
+    strips = np.stack([base, st.platform_joints_in_machine], axis=2)  # (N, 6, 2, 3)
+    for a in range(0, n, STRUT_BATCH):
+        b = min(a + STRUT_BATCH, n)
+        m = b - a
+        rec.send_columns(
+            "/machine/struts",
+            [rr.TimeColumn(STEP_TIMELINE, sequence=steps[a:b]), rr.TimeColumn(TIME_TIMELINE, duration=t[a:b])],
+            [
+                *rr.LineStrips3D.columns(
+                    strips=strips[a:b].reshape(-1, 2, 3), colors=strut_rgba[a:b].reshape(-1, 4)
+                ).partition([6] * m),
+            ],
+        )
+
+    # --- scalar series
+    def series(path: str, values: np.ndarray, names, colors=None) -> None:
+        rec.log(path, rr.SeriesLines(names=names, colors=colors, widths=1.5), static=True)
+        rec.send_columns(path, index, rr.Scalars.columns(scalars=finite_or_nan(values)))
+
+    k_pair = np.stack([k_um, evaluation.k_min * N_PER_UM_PER_N_PER_MM], axis=1)
+    series("/metrics/stiffness", k_pair, ["k along load [N/µm]", "weakest k [N/µm]"], [[31, 119, 180], [214, 39, 40]])
+    n_all = np.full(n, np.nan)
+    margins = np.stack(
+        [np.asarray(evaluation.constraints.get(f"margin_{kind}", n_all), dtype=float) for kind in CONSTRAINT_KINDS],
+        axis=1,
+    )
+    palette = [[31, 119, 180], [255, 127, 14], [44, 160, 44], [148, 103, 189], [214, 39, 40]]
+    series("/metrics/margins", margins, list(CONSTRAINT_KINDS), palette)
+    strut_names = [f"L{i + 1}" for i in range(6)]
+    series("/metrics/strut_lengths", evaluation.lengths, strut_names)
+    series("/metrics/strut_force_per_N", forces, [f"f{i + 1}" for i in range(6)])
+    rec.send_columns("/program/nc_line", index, rr.Scalars.columns(scalars=np.asarray(tp.line, dtype=float)))
+
+    # --- text log
+    verdict = (
+        f"all {n} steps reachable"
+        if s.unreachable_steps == 0
+        else f"{s.unreachable_steps} of {n} steps unreachable in {len(s.violations)} violation run(s)"
+    )
+    stats = (
+        f"; cutting stiffness along the load min {s.k_min * N_PER_UM_PER_N_PER_MM:.3f}, "
+        f"mean {s.k_mean * N_PER_UM_PER_N_PER_MM:.3f}, max {s.k_max * N_PER_UM_PER_N_PER_MM:.3f} N/µm"
+        if np.isfinite(s.k_mean)
+        else "; no reachable cutting step"
+    )
+    rec.set_time(STEP_TIMELINE, sequence=0)
+    rec.set_time(TIME_TIMELINE, duration=float(t[0]))
+    rec.log("/log/summary", rr.TextLog(verdict + stats, level=rr.TextLogLevel.INFO))
+    violations = sorted(s.violations, key=lambda v: v.first_step)
+    if violations:
+        # several runs can start at one step; one row per step keeps every message visible in the dataframe view
+        by_step: dict[int, list[str]] = {}
+        for v in violations:
+            by_step.setdefault(int(v.first_step), []).append(v.describe())
+        at = np.array(sorted(by_step), dtype=np.int64)
+        rec.send_columns(
+            "/log/violations",
+            [rr.TimeColumn(STEP_TIMELINE, sequence=at), rr.TimeColumn(TIME_TIMELINE, duration=t[at])],
+            rr.TextLog.columns(text=["\n".join(by_step[int(i)]) for i in at], level=["WARN"] * len(at)),
+        )
+
+
+def _start_viewer(path: Path) -> bool:
+    """Open the rerun viewer on a written file, detached; False (and a warning) when none can be started."""
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        log.warning("not starting the rerun viewer: no display (open %s with `rerun %s`)", path, path)
+        return False
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    if not Path(exe).exists():
+        log.warning("not starting the rerun viewer: no `rerun` executable found")
+        return False
+    subprocess.Popen(  # our own viewer binary on our own file
+        [exe, str(path)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    return True
+
+
+def write_rerun(
+    path: str | os.PathLike[str],
+    evaluation: Evaluation,
+    machine: MachineSpec,
+    *,
+    spawn: bool = False,
+    application_id: str = "gcode-stiffness",
+    recording_id: str | None = None,
+    strut_colour: str = "load",
+) -> RerunWritten:
+    """Write a rerun recording of an evaluated tool path (entities and timelines: module docstring).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.rrd`` file; written to a temporary file in the same folder and renamed (atomic).
+    evaluation : Evaluation
+        Result of :func:`gcode_stiffness.evaluate.evaluate` on ``machine``.
+    machine : MachineSpec
+    spawn : bool
+        Also open the rerun viewer on the file, when a viewer and a display are available (otherwise a
+        warning is logged and the file is still written).
+    application_id : str
+        The recording's application id (the viewer groups recordings by it).
+    recording_id : str, optional
+        The recording id (default: a fresh random one).
+    strut_colour : {"load", "stiffness"}
+        Colour the struts by the axial force per unit load or by the strut stiffness.
+
+    Returns
+    -------
+    RerunWritten
+
+    Raises
+    ------
+    UsageError
+        When the target folder does not exist, or ``strut_colour`` is unknown.
+    """
+    from gcode_stiffness.errors import UsageError
+
+    if strut_colour not in STRUT_COLOURS:
+        raise UsageError("strut_colour", f"must be one of {STRUT_COLOURS}, got {strut_colour!r}")
+    import rerun as rr
+
+    def write(tmp: Path) -> None:
+        rec = rr.RecordingStream(application_id, recording_id=recording_id)
+        rec.set_log_time_enabled(False)  # the recording's own timelines only; no wall-clock column
+        rec.save(tmp, default_blueprint=_blueprint())
+        try:
+            _log_recording(rec, evaluation, machine, strut_colour)
+        finally:
+            rec.disconnect()  # flushes and writes the footer
+
+    target = write_atomic(path, write)
+    started = _start_viewer(target) if spawn else False
+    return RerunWritten(target, len(evaluation.toolpath), target.stat().st_size, started)
