@@ -253,11 +253,17 @@ class Interpreter:
 
     # ------------------------------------------------------------------ run
     def run(self, lines, chunk_moves: int):
+        """Interpret ``lines`` (an iterable of str), yielding MoveTables of at most ``chunk_moves`` rows.
+
+        The loop below inlines :meth:`_hot` for blocks of the batch tokenizer and keeps the position in locals
+        while consecutive blocks take that path (``live``); before any other block the locals are written back,
+        and read again after it. :meth:`_hot` is the same computation for blocks from the per-line tokenizers,
+        and the corpus test checks that both tokenizers give identical tables.
+        """
         self._src = iter(lines)
         limit = chunk_moves * ROW
         i = 0
         yielded = False
-        hot = self._hot
         maxb = self.max_blocks
         executed = 0
         lines = self.lines
@@ -265,6 +271,18 @@ class Interpreter:
         blk = self._blk
         base = self._blk_base
         nblk = 0
+        sqrt = math.sqrt
+        live = False
+        # locals of the hot path (valid while live)
+        p0 = p1 = p2 = m0 = m1 = m2 = 0.0
+        p = m = [0.0] * 6
+        feed = rapid = u = 0.0
+        motion_mode = 0
+        incremental = False
+        ox = oy = oz = g0 = g1 = g2 = 0.0
+        ra = rb = rc = plane = tool = tlen = spindle = 0.0
+        tx = ty = tz = 0.0
+        extend = self.buf.extend
         try:
             while True:
                 if i >= nlines:
@@ -277,19 +295,128 @@ class Interpreter:
                 executed += 1
                 j = i - base
                 b = blk[j] if 0 <= j < nblk else None
-                # Hot path: a plain block of the batch tokenizer, no comments, no %, no /.
+                done = False
                 if (
                     b is not None
-                    and self.seen_content
                     and executed <= maxb
                     and b.words
                     and not b.comments
                     and not b.block_delete
                     and not b.percent
-                    and hot(b.words, i + 1)
                 ):
+                    x = y = z = f = gv = None
+                    plain = True
+                    for w in b.words:
+                        letter = w.letter
+                        if letter == "X" and x is None:
+                            x = w.value
+                        elif letter == "Y" and y is None:
+                            y = w.value
+                        elif letter == "Z" and z is None:
+                            z = w.value
+                        elif letter == "G" and gv is None:
+                            gv = w.value
+                        elif letter == "F" and f is None:
+                            f = w.value
+                        elif letter != "N":
+                            plain = False  # another letter, or a repeated one (the general path reports it)
+                            break
+                    if plain:
+                        if not live and self.seen_content and not self.inverse_time:
+                            # load the hot-path locals from the state
+                            p = self.p
+                            m = self.m
+                            p0, p1, p2 = p[0], p[1], p[2]
+                            m0, m1, m2 = m[0], m[1], m[2]
+                            feed = self.feed
+                            rapid = self.rapid
+                            u = self.units
+                            motion_mode = self.motion
+                            incremental = self.incremental
+                            o = self._ofs()
+                            t = self.tvec
+                            g = self.g540
+                            ox, oy, oz = o[0], o[1], o[2]
+                            tx, ty, tz = t[0], t[1], t[2]
+                            g0, g1, g2 = g[0], g[1], g[2]
+                            ra, rb, rc = m[3] - g[3], m[4] - g[4], m[5] - g[5]
+                            plane = float(self.plane)
+                            tool, tlen, spindle = float(self.tool), self.tlen, self.spindle
+                            extend = self.buf.extend
+                            live = True
+                        if live:
+                            if gv is None:
+                                code = motion_mode
+                            elif gv == 1.0:
+                                code = 10
+                            elif gv == 0.0:
+                                code = 0
+                            else:
+                                code = -1
+                            if (code == 10 or code == 0) and not (x is None and y is None and z is None):
+                                nfeed = feed if f is None else (f * u if 0.0 <= f < 1e15 else -1.0)
+                                if nfeed >= 0.0 and not (code == 10 and nfeed == 0.0):
+                                    if incremental:
+                                        ex = p0 + x * u if x is not None else p0
+                                        ey = p1 + y * u if y is not None else p1
+                                        ez = p2 + z * u if z is not None else p2
+                                    else:
+                                        ex = x * u if x is not None else p0
+                                        ey = y * u if y is not None else p1
+                                        ez = z * u if z is not None else p2
+                                    dx, dy, dz = ex - p0, ey - p1, ez - p2
+                                    dist = sqrt(dx * dx + dy * dy + dz * dz)
+                                    if dist < 1e15:
+                                        mx, my, mz = ex + ox + tx, ey + oy + ty, ez + oz + tz
+                                        if code == 0:
+                                            cut, rowfeed, duration = 0.0, NAN, dist / rapid * 60.0
+                                        else:
+                                            cut, rowfeed, duration = 1.0, nfeed, dist / nfeed * 60.0
+                                        extend(
+                                            (
+                                                i + 1.0,
+                                                cut,
+                                                cut,
+                                                m0 - g0,
+                                                m1 - g1,
+                                                m2 - g2,
+                                                ra,
+                                                rb,
+                                                rc,
+                                                mx - g0,
+                                                my - g1,
+                                                mz - g2,
+                                                ra,
+                                                rb,
+                                                rc,
+                                                0.0,
+                                                NAN,
+                                                NAN,
+                                                NAN,
+                                                plane,
+                                                0.0,
+                                                0.0,
+                                                NAN,
+                                                rowfeed,
+                                                duration,
+                                                tool,
+                                                tlen,
+                                                spindle,
+                                            )
+                                        )
+                                        p0, p1, p2, m0, m1, m2 = ex, ey, ez, mx, my, mz
+                                        feed = nfeed
+                                        motion_mode = code
+                                        done = True
+                if done:
                     i += 1
                 else:
+                    if live:
+                        self.p = [p0, p1, p2, p[3], p[4], p[5]]
+                        self.m = [m0, m1, m2, m[3], m[4], m[5]]
+                        self.feed = feed
+                        self.motion = motion_mode
+                        live = False
                     self.executed = executed
                     i = self._exec_line(i, lines[i])
                     executed = self.executed
@@ -299,10 +426,14 @@ class Interpreter:
                     nblk = len(blk)
                 if len(self.buf) >= limit:
                     yield from self._flush_full(chunk_moves)
+                    extend = self.buf.extend
                     yielded = True
         except _End:
             pass
         else:
+            if live:
+                self.p = [p0, p1, p2, p[3], p[4], p[5]]
+                self.m = [m0, m1, m2, m[3], m[4], m[5]]
             if self.loops:
                 kind, label, start, _ = self.loops[-1]
                 self._line, self._text = start + 1, self.lines[start]
