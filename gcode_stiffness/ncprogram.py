@@ -56,7 +56,9 @@ interpreter stops at the first one.
 from __future__ import annotations
 
 import csv
+import io
 import os
+import re
 import tomllib
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
@@ -190,9 +192,22 @@ def tokenize_line_strict(text: str, line: int, path=None) -> Block:
     return block_from_scan(scanned, text, line, path)
 
 
+_PATH_LIKE = re.compile(
+    r"^(?:[^\n\[\]()%;]*\.(?:nc|ngc|gcode|tap|cnc|txt|iso|mpf|h)|[^\s/][^\n\[\]()%;]*[/\\][^\n\[\]()%;]*)$",
+    re.IGNORECASE,
+)
+
+
 def _source_lines(source) -> tuple[str | None, Iterator[str], object]:
-    """(display name, iterator of lines without newlines, closer)."""
-    if isinstance(source, os.PathLike) or (isinstance(source, str) and "\n" not in source and os.path.isfile(source)):
+    """(display name, iterator of lines without newlines, closer).
+
+    A ``str`` is a path when it has no newline and names an existing file, or looks like a file name (a
+    directory separator, or an NC extension such as ``.nc``/``.ngc``/``.gcode``); otherwise it is the program.
+    Text is split into lines exactly like a file (universal newlines), so line numbers agree.
+    """
+    if isinstance(source, os.PathLike) or (
+        isinstance(source, str) and "\n" not in source and (os.path.isfile(source) or _PATH_LIKE.match(source))
+    ):
         path = os.fspath(source)
         try:
             fh = open(path, encoding="utf-8", errors="replace", newline=None)
@@ -200,7 +215,7 @@ def _source_lines(source) -> tuple[str | None, Iterator[str], object]:
             raise NCProgramError(path, 0, 0, "", f"cannot read the program: {exc.strerror}") from None
         return path, (ln.rstrip("\r\n") for ln in fh), fh
     if isinstance(source, str):
-        return None, iter(source.splitlines()), None
+        return None, (ln.rstrip("\r\n") for ln in io.StringIO(source, newline=None)), None
     raise TypeError("source must be a path or the program text")
 
 

@@ -99,3 +99,17 @@ def test_mutated_valid_programs(text):
 def test_random_words_on_valid_codes(words, code):
     body = " ".join(f"{letter}{value:.6f}" for letter, value in words if math.isfinite(value))
     check(f"G21 G90 F100\nG0 X1 Y2 Z3\n{code} {body}\nG91 {code} {body}\nM2\n")
+
+
+@FUZZ
+@given(st.text(alphabet=ALPHABET.replace("\n", ""), max_size=120))
+def test_strict_tokenizer_on_arbitrary_lines(text):
+    from gcode_stiffness.ncprogram import tokenize_line_strict
+
+    try:
+        blk = tokenize_line_strict(text, 3, "f.nc")
+    except NCProgramError as exc:
+        assert exc.line == 3 and 1 <= exc.column <= len(text) + 1
+        return
+    assert blk.line == 3 and blk.text == text
+    assert all(w.letter.isupper() and math.isfinite(w.value) for w in blk.words)

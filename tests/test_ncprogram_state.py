@@ -245,3 +245,18 @@ def test_tool_tables(tmp_path):
     with pytest.raises(DataFileError) as info:
         load_tool_table(tbl)
     assert info.value.row == 1
+
+
+def test_source_is_path_or_text(tmp_path):
+    with pytest.raises(NCProgramError) as info:
+        read_program(tmp_path / "missing.nc")
+    assert "cannot read the program" in info.value.reason
+    with pytest.raises(NCProgramError) as info:
+        read_program("missing.ngc")
+    assert "cannot read the program" in info.value.reason
+    prog = tmp_path / "p.nc"
+    prog.write_bytes(b"G21\r\nG0 X1\rG0 Y2\n")
+    from_file = read_program(str(prog))
+    from_text = read_program("G21\r\nG0 X1\rG0 Y2\n")
+    assert from_file.line.tolist() == from_text.line.tolist() == [2, 3]
+    assert from_file.source == str(prog) and from_text.source is None
