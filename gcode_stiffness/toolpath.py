@@ -261,6 +261,7 @@ def interpolate(
     include_start: bool = True,
     t_start: float = 0.0,
     move_index_start: int = 0,
+    max_steps: int = 50_000_000,
 ) -> Toolpath:
     """Interpolate moves into steps (see the module docstring for the rules).
 
@@ -280,6 +281,8 @@ def interpolate(
         Time at the start of the first move [s] (for chunked interpolation).
     move_index_start : int
         Row number of the first move in the whole program (for chunked interpolation).
+    max_steps : int
+        Refuse to produce more steps than this (about 100 bytes each): a guard against a mistyped tolerance.
 
     Returns
     -------
@@ -289,7 +292,7 @@ def interpolate(
     Raises
     ------
     ValueError
-        If a step or tolerance is not positive and finite.
+        If a step or tolerance is not positive and finite, or the path would exceed ``max_steps``.
     """
     _check_options(step_mm, chord_tol_mm, step_rad)
     m = len(moves)
@@ -312,16 +315,31 @@ def interpolate(
         length[idx] = arc_len
         cos_half = np.clip(1.0 - chord_tol_mm / np.maximum(r_max, 1e-300), -1.0, 1.0)
         seg_angle = np.minimum(2.0 * np.arccos(cos_half), _MAX_SEGMENT_ANGLE)
-        n_chord = np.ceil(np.abs(sweep) / seg_angle)
+        with np.errstate(divide="ignore"):  # a tolerance below the float resolution of r: infinitely many
+            n_chord = np.ceil(np.abs(sweep) / seg_angle)
         n_step = np.ceil(arc_len / step_mm)
         if step_rad is not None:
             n_step = np.maximum(n_step, count[idx])
         count[idx] = np.maximum(n_chord, n_step)
     count[moves.motion == DWELL] = 1
-    n = np.maximum(count, 1).astype(np.int64)
+    count = np.maximum(count, 1)
+    too_many = ~(count <= max_steps)  # also NaN and inf
+    if too_many.any():
+        worst = int(np.flatnonzero(too_many)[0])
+        raise ValueError(
+            f"NC line {int(moves.line[worst])} alone needs more than max_steps={max_steps:,} steps: "
+            "use a larger step or chord tolerance"
+        )
+    n = count.astype(np.int64)
 
     lead = 1 if (include_start and m > 0) else 0
     total = lead + int(n.sum())
+    if total > max_steps:
+        worst = int(np.argmax(n))
+        raise ValueError(
+            f"{total:,} steps exceed max_steps={max_steps:,} (NC line {int(moves.line[worst])} alone needs "
+            f"{int(n[worst]):,}): use a larger step or chord tolerance, or smaller chunks"
+        )
     move_of_step = np.empty(total, dtype=np.int64)
     s = np.empty(total)
     if lead:
@@ -394,6 +412,7 @@ def iter_interpolate(
     chord_tol_mm: float = 0.01,
     step_rad: float | None = None,
     include_start: bool = True,
+    max_steps: int = 50_000_000,
 ) -> Iterator[Toolpath]:
     """Interpolate consecutive chunks of one program, one :class:`Toolpath` per chunk.
 
@@ -404,8 +423,8 @@ def iter_interpolate(
     ----------
     chunks : iterable of MoveTable
         Consecutive pieces of one program's move table (e.g. from a streaming reader).
-    step_mm, chord_tol_mm, step_rad, include_start
-        As for :func:`interpolate`.
+    step_mm, chord_tol_mm, step_rad, include_start, max_steps
+        As for :func:`interpolate` (``max_steps`` per chunk).
 
     Yields
     ------
@@ -425,6 +444,7 @@ def iter_interpolate(
             include_start=first,
             t_start=t0,
             move_index_start=offset,
+            max_steps=max_steps,
         )
         if len(chunk):
             first = False

@@ -168,3 +168,11 @@ def test_streaming_many_chunks(tmp_path, capsys, monkeypatch):
     assert frame["step"].tolist() == list(range(len(whole)))
     np.testing.assert_allclose(frame[["x", "y", "t"]], whole[["x", "y", "t"]], atol=1e-9)
     assert not math.isnan(frame["t"].iloc[-1])
+
+
+def test_absurd_tolerance_is_a_usage_error(tmp_path, capsys):
+    prog = tmp_path / "circle.nc"
+    prog.write_text("G21 G90 F600\nG0 X500 Y0\nG2 X500 Y0 I-500 J0\n")
+    code, out, err = run([prog, "--chord-tol", "1e-15"], capsys)
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert err.startswith("--step/--chord-tol:") and "NC line 3" in err

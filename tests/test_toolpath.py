@@ -440,3 +440,9 @@ def test_to_frame_columns_and_units():
 def test_bad_options(kw):
     with pytest.raises(ValueError):
         interpolate(table([{"motion": FEED, "end": [1, 0, 0]}]), **kw)
+
+
+def test_max_steps_guard_names_the_line():
+    moves = table([{"motion": FEED, "end": [1, 0, 0], "line": 5}, arc_row([1, 0, 0], [0, 0, 0], [1, 0, 0], line=9)])
+    with pytest.raises(ValueError, match="NC line 9"):
+        interpolate(moves, chord_tol_mm=1e-9, max_steps=10_000)

@@ -127,7 +127,15 @@ def _paths(args: argparse.Namespace, step: float, chord_tol: float) -> Iterator[
     if given is not None:
         g54[: len(given)] = given
         g54[3:] *= RAD_PER_DEG
-    return _in_machine_frame(iter_interpolate(chunks, step_mm=step, chord_tol_mm=chord_tol), g54)
+    return _in_machine_frame(_guarded(iter_interpolate(chunks, step_mm=step, chord_tol_mm=chord_tol)), g54)
+
+
+def _guarded(paths: Iterator[Toolpath]) -> Iterator[Toolpath]:
+    """Turn the interpolation's step-count guard into a usage error naming the options."""
+    try:
+        yield from paths
+    except ValueError as exc:
+        raise UsageError("--step/--chord-tol", str(exc)) from None
 
 
 _FLOAT = f"%.{FLOAT_DIGITS}g"
