@@ -4,6 +4,9 @@ Baseline, measured in the same run: the straightforward batched-numpy route on a
 (``inverse_kinematics`` + ``strut_jacobian`` + ``numpy.linalg.cond`` for the singularity kind alone), scaled
 to 1M. Target: ≤ 2 s on 2 cores (best of 3; the machine is shared, so single runs are noisy).
 
+Wall time depends on what else the machine runs; the CPU time of all threads (``time.process_time``) is
+printed too: on two idle cores the wall time is at least half of it.
+
 Run: ``.venv/bin/python benchmarks/bench_constraints.py [N]``. The last line is the headline figure.
 """
 
@@ -35,14 +38,17 @@ def main() -> None:
             rng.uniform(-0.3, 0.3, (n, 3)),
         ]
     )
-    times = []
+    times, cpu = [], []
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = evaluate_constraints(machine, poses)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     best = min(times)
-    print(f"cpus: {os.cpu_count()}, poses: {n}, reachable: {res.reachable.mean():.3f}")
-    print("runs [s]: " + ", ".join(f"{t:.3f}" for t in times))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"cpus: {os.cpu_count()}, load average: {load:.2f}, poses: {n}, reachable: {res.reachable.mean():.3f}")
+    print("runs, wall [s]: " + ", ".join(f"{t:.3f}" for t in times))
+    print("runs, CPU of all threads [s]: " + ", ".join(f"{t:.3f}" for t in cpu))
 
     sample = poses[: min(n, 100_000)]
     t0 = time.perf_counter()
@@ -55,7 +61,10 @@ def main() -> None:
     print(f"baseline (IK + Jacobian + numpy.linalg.cond only, scaled to {n}): {base:.3f} s")
     print(f"condition number, max relative difference to numpy.linalg.cond: {err:.2e}")
     print(f"ratio baseline/ours: {base / best:.2f}x")
-    print(f"constraints, {n} poses, all kinds, adjacent pairs: best of 3 {best:.3f} s (target <= 2 s on 2 cores)")
+    print(
+        f"constraints, {n} poses, all kinds, adjacent pairs: best of 3 {best:.3f} s wall, {min(cpu):.3f} s CPU "
+        f"(target <= 2 s on 2 cores)"
+    )
 
 
 if __name__ == "__main__":

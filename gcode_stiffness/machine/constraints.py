@@ -37,10 +37,12 @@ clamp also covers feet beyond the base joints, and parallel struts (``l_i × l_j
 fall back to ``s = 0``.
 
 Condition number. ``κ² = λ_max / λ_min`` of ``A = ĴᵀĴ``. The 6×6 ``A`` is reduced to tridiagonal form by
-Householder reflections and its extreme eigenvalues are found by bisection on Sturm counts (the number of
-negative pivots of ``T − xI``), entry-wise on length-n arrays: several times faster than batched LAPACK for
-6×6 matrices, and robust to the repeated eigenvalues that symmetric hexapods have on their axis. The
-relative error of ``κ`` is below 1e-9 for ``κ ≲ 1e4`` (the tests compare with ``numpy.linalg.cond``).
+Householder reflections; its extreme eigenvalues are bracketed (Gershgorin, ``‖A‖_F``, ``tr(A⁻¹)``), narrowed
+by a few bisection steps on Sturm counts (the signs of the pivots of ``T − xI``) and polished by Newton's
+method on ``det(T − xI)``; where Newton has not converged (repeated eigenvalues, as symmetric hexapods have on
+their axis) the bisection runs to full precision. All of it entry-wise on length-n arrays: several times
+faster than batched LAPACK for 6×6 matrices. The tests compare with ``numpy.linalg.cond`` (agreement to
+~1e-13 at random poses and on the symmetry axis).
 
 Kernels work on chunks of :data:`CHUNK` poses with the batch axis last, in threads.
 
@@ -80,8 +82,9 @@ ALL_PAIRS = tuple(combinations(range(6), 2))
 INVALID_POSE = "invalid_pose"
 """The ``binding`` entry of a pose with a non-finite coordinate."""
 
-_BISECTION_STEPS = 24
-_NEWTON_STEPS = 2
+_BISECTION_STEPS = 12
+_NEWTON_STEPS = 3
+_FULL_BISECTION_STEPS = 44
 
 
 @dataclass(frozen=True)
@@ -498,27 +501,58 @@ def _extreme_eigenvalues(a: list[list[Array]]) -> tuple[Array, Array]:
         min_hi = np.minimum(np.minimum.reduce(d), np.where(ok_tau, m / tau, np.inf))
         min_hi = np.maximum(min_hi, min_lo)
         max_hi = np.maximum(max_hi, max_lo)
-        # both searches in one stacked array: first half λ_min, second half λ_max
-        lo = np.concatenate([min_lo, max_lo])
-        hi = np.concatenate([min_hi, max_hi])
-        need = np.concatenate([np.full(n, 1.0), np.full(n, float(m))])
-        dd = [np.concatenate([x, x]) for x in d]
+        # Both searches in one stacked array, each as a search for a smallest eigenvalue: the first half is
+        # λ_min(T), the second half λ_min(−T) = −λ_max(T). ``x`` is above the smallest eigenvalue exactly when
+        # T − xI is not positive definite, i.e. when some pivot of its LDLᵀ recurrence is negative.
+        lo = np.concatenate([min_lo, -max_hi])
+        hi = np.concatenate([min_hi, -max_lo])
+        dd = [np.concatenate([x, -x]) for x in d]
         ee = [np.concatenate([x, x]) for x in e2]
-        for _ in range(_BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            count = _sturm(dd, ee, mid)[0]
-            above = count >= need  # mid exceeds the eigenvalue sought
-            hi = np.where(above, mid, hi)
-            lo = np.where(above, lo, mid)
-        # Newton polish inside the bracket: quadratic for a simple eigenvalue; a double one (symmetric poses)
-        # still halves the error per step, and the bracket keeps every step safe
+        _bisect(dd, ee, lo, hi, _BISECTION_STEPS)
+        # Newton polish inside the bracket: quadratic for an isolated eigenvalue. Where it has not converged
+        # after a few steps (a repeated or nearly repeated eigenvalue, on the symmetry axis of a symmetric
+        # hexapod, or a step that left the bracket) the bisection simply goes on to full precision.
         x = 0.5 * (lo + hi)
+        delta = np.full_like(x, np.inf)
         for _ in range(_NEWTON_STEPS):
             _, _, _, dlogp = _sturm(dd, ee, x, with_newton=True)
             step = x - 1.0 / dlogp  # x − p/p′ with p′/p = dlogp
-            x = np.where((step >= lo) & (step <= hi), step, x)
+            inside = (step >= lo) & (step <= hi)
+            delta = np.where(inside, np.abs(step - x), np.inf)
+            x = np.where(inside, step, x)
+        slow = np.flatnonzero(~(delta <= 1e-11 * np.abs(x)))
+        if slow.size:
+            lo_s, hi_s = lo[slow], hi[slow]
+            _bisect([v[slow] for v in dd], [v[slow] for v in ee], lo_s, hi_s, _FULL_BISECTION_STEPS)
+            x[slow] = 0.5 * (lo_s + hi_s)
     lam_min = np.where(min_hi <= 0, 0.0, x[:n])
-    return lam_min, x[n:]
+    return lam_min, -x[n:]
+
+
+def _bisect(dd: list[Array], ee: list[Array], lo: Array, hi: Array, steps: int) -> None:
+    """Bisection for the smallest eigenvalue of symmetric tridiagonals, narrowing ``[lo, hi]`` in place.
+
+    ``x`` is above the smallest eigenvalue exactly when ``T − xI`` is not positive definite, i.e. when some
+    pivot ``q_i = d_i − x − e²_{i−1}/q_{i−1}`` of its LDLᵀ recurrence is negative (Sturm's count ≥ 1).
+    """
+    m = len(dd)
+    size = lo.shape[0]
+    mid, q, t, qmin = (np.empty(size) for _ in range(4))
+    above = np.empty(size, dtype=bool)
+    for _ in range(steps):
+        np.add(lo, hi, out=mid)
+        mid *= 0.5
+        np.subtract(dd[0], mid, out=q)
+        qmin[:] = q
+        for i in range(1, m):
+            np.divide(ee[i - 1], q, out=t)
+            np.subtract(dd[i], mid, out=q)
+            q -= t
+            np.minimum(qmin, q, out=qmin)
+        np.less(qmin, 0.0, out=above)
+        np.copyto(hi, mid, where=above)
+        np.logical_not(above, out=above)
+        np.copyto(lo, mid, where=above)
 
 
 def _sturm(d: list[Array], e2: list[Array], x: Array, with_newton: bool = False):
