@@ -70,7 +70,7 @@ MAX_TABLE_ROWS = 200
 MAX_COMMENTS = 2000
 #: Points of the 3D path; longer paths are thinned by an even stride (the 2D series are never thinned below
 #: :data:`MAX_SERIES_POINTS`).
-MAX_3D_POINTS = 200_000
+MAX_3D_POINTS = 50_000
 MAX_SERIES_POINTS = 2_000_000
 
 _PLOT_CONFIG = {"displaylogo": False, "responsive": True, "showLink": False, "showSendToCloud": False}
@@ -398,9 +398,13 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
     cmin, cmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     lines3 = tp.line[::s3]
     cut_xyz = np.where(cut3[:, None], xyz, np.nan)
-    # a rapid's trace keeps the cutting step before it, so the rapid line starts where the cut ended
+    # a rapid's trace keeps the cutting step before it, so the rapid line starts where the cut ended; only
+    # its own points go in, with a NaN (a break in the line) between separate runs
     keep_rapid = ~cut3 | np.concatenate([~cut3[1:], [False]])
-    rapid_xyz = np.where(keep_rapid[:, None], xyz, np.nan)
+    idx = np.flatnonzero(keep_rapid)
+    breaks = np.flatnonzero(np.diff(idx) > 1) + 1
+    rapid_xyz = np.insert(xyz[idx], breaks, np.nan, axis=0)
+    rapid_lines = np.insert(lines3[idx].astype(float), breaks, np.nan)
     data3d = [
         {
             "type": "scatter3d",
@@ -432,7 +436,7 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
             "y": _typed(rapid_xyz[:, 1]),
             "z": _typed(rapid_xyz[:, 2]),
             "line": {"color": "#a0a0a0", "width": 2},
-            "customdata": _typed(lines3),
+            "customdata": _typed(rapid_lines),
             "hovertemplate": "rapid, NC line %{customdata}<extra></extra>",
         },
     ]
@@ -474,7 +478,6 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
     # margins
     palette = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#d62728"]
     mdata: list[dict[str, Any]] = []
-    lines_only = _typed(tp.line[::st], "f4")
     for kind, colour_ in zip(CONSTRAINT_KINDS, palette, strict=True):
         values = evaluation.constraints.get(f"margin_{kind}")
         if values is None:
@@ -491,9 +494,6 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
                 "line": {"color": colour_, "width": 1.2},
             }
         )
-        if len(mdata) == 1:
-            mdata[0]["customdata"] = lines_only
-            mdata[0]["hovertemplate"] = "%{y:.4f} (NC line %{customdata})"
     html_parts += [
         "<h2>Constraint margins along the path</h2>",
         '<p class="note">Unit-free, 1 far inside, 0 at the limit, negative outside (see '
@@ -856,12 +856,12 @@ def render_html_report(
 
 
 def _plotlyjs_version() -> str:
+    import re
+
     import plotly.offline
 
-    js = plotly.offline.get_plotlyjs()
-    marker = 'version:"'
-    i = js.find(marker)
-    return js[i + len(marker) : js.find('"', i + len(marker))] if i >= 0 else "?"
+    found = re.search(r"plotly\.js v([0-9][0-9.]*)", plotly.offline.get_plotlyjs()[:500])
+    return found.group(1) if found else "?"
 
 
 def write_html_report(
