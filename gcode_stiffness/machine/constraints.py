@@ -40,8 +40,10 @@ Condition number. ``κ² = λ_max / λ_min`` of ``A = ĴᵀĴ``. The 6×6 ``A`` 
 Householder reflections; its extreme eigenvalues are bracketed (Gershgorin, ``‖A‖_F``, ``tr(A⁻¹)``), narrowed
 by a few bisection steps on Sturm counts (the signs of the pivots of ``T − xI``) and polished by Newton's
 method on ``det(T − xI)``; where Newton has not converged (repeated eigenvalues, as symmetric hexapods have on
-their axis) the bisection runs to full precision. All of it entry-wise on length-n arrays: several times
-faster than batched LAPACK for 6×6 matrices. The tests compare with ``numpy.linalg.cond`` (agreement to
+their axis) the bisection runs to full precision. All of it entry-wise on length-n arrays: for 8192
+matrices about 1.2× faster than batched ``numpy.linalg.eigvalsh`` and 2× faster than ``numpy.linalg.cond``
+(one core), and, being plain array operations, it runs in parallel threads, which those batched LAPACK calls
+did not in our measurements. The tests compare with ``numpy.linalg.cond`` (agreement to
 ~1e-13 at random poses and on the symmetry axis).
 
 Kernels work on chunks of :data:`CHUNK` poses with the batch axis last, in threads.
