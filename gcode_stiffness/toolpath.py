@@ -261,7 +261,7 @@ def interpolate(
     include_start: bool = True,
     t_start: float = 0.0,
     move_index_start: int = 0,
-    max_steps: int = 50_000_000,
+    max_steps: int = 10_000_000,
 ) -> Toolpath:
     """Interpolate moves into steps (see the module docstring for the rules).
 
@@ -282,7 +282,8 @@ def interpolate(
     move_index_start : int
         Row number of the first move in the whole program (for chunked interpolation).
     max_steps : int
-        Refuse to produce more steps than this (about 100 bytes each): a guard against a mistyped tolerance.
+        Refuse to produce more steps than this (about 120 bytes each): a guard against a mistyped tolerance;
+        interpolate long programs chunk by chunk with :func:`iter_interpolate`.
 
     Returns
     -------
@@ -412,7 +413,7 @@ def iter_interpolate(
     chord_tol_mm: float = 0.01,
     step_rad: float | None = None,
     include_start: bool = True,
-    max_steps: int = 50_000_000,
+    max_steps: int = 10_000_000,
 ) -> Iterator[Toolpath]:
     """Interpolate consecutive chunks of one program, one :class:`Toolpath` per chunk.
 
