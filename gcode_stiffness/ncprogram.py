@@ -193,7 +193,7 @@ def tokenize_line_strict(text: str, line: int, path=None) -> Block:
 
 
 _PATH_LIKE = re.compile(
-    r"^(?:[^\n\[\]()%;]*\.(?:nc|ngc|gcode|tap|cnc|txt|iso|mpf|h)|[^\s/][^\n\[\]()%;]*[/\\][^\n\[\]()%;]*)$",
+    r"^(?:[^\n\x00\[\]()%;]*\.(?:nc|ngc|gcode|tap|cnc|txt|iso|mpf|h)|[^\s/\x00][^\n\x00\[\]()%;]*[/\\][^\n\x00\[\]()%;]*)$",
     re.IGNORECASE,
 )
 
@@ -211,8 +211,9 @@ def _source_lines(source) -> tuple[str | None, Iterator[str], object]:
         path = os.fspath(source)
         try:
             fh = open(path, encoding="utf-8", errors="replace", newline=None)
-        except OSError as exc:
-            raise NCProgramError(path, 0, 0, "", f"cannot read the program: {exc.strerror}") from None
+        except (OSError, ValueError) as exc:
+            why = exc.strerror if isinstance(exc, OSError) else str(exc)
+            raise NCProgramError(path, 0, 0, "", f"cannot read the program: {why}") from None
         return path, (ln.rstrip("\r\n") for ln in fh), fh
     if isinstance(source, str):
         return None, (ln.rstrip("\r\n") for ln in io.StringIO(source, newline=None)), None
