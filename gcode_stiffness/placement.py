@@ -771,7 +771,7 @@ def refine(
     if not (math.isfinite(radius) and radius > 0):
         raise ValueError("refinement radius must be positive")
     rows: list[Candidates] = []
-    nfev = 0
+    counter = [0]  # placements evaluated (scipy's nfev counts vectorised calls)
     for i in range(len(start)):
         x0 = start.xyz[i]
         c0, yaw0 = float(start.c[i]), float(start.yaw[i])
@@ -785,6 +785,7 @@ def refine(
             pts = np.atleast_2d(np.asarray(x, dtype=float).T).reshape(-1, dim)
             cands = Candidates.of(pts[:, :3], c0, pts[:, 3] if with_yaw else yaw0, "refined")
             stats = evaluate_candidates(toolpath, machine, cands, objective=objective, load=load, model=model)
+            counter[0] += len(cands)
             return _penalised(stats)
 
         rng = np.random.default_rng([int(seed), i])
@@ -801,13 +802,12 @@ def refine(
             init="latinhypercube",
             tol=1e-6,
         )
-        nfev += int(res.nfev)
         best = np.asarray(res.x, dtype=float)
         rows.append(Candidates.of(best[:3], c0, best[3] if with_yaw else yaw0, "refined"))
     out = rows[0]
     for r in rows[1:]:
         out = out.concat(r)
-    return evaluate_candidates(toolpath, machine, out, objective=objective, load=load, model=model), nfev
+    return evaluate_candidates(toolpath, machine, out, objective=objective, load=load, model=model), counter[0]
 
 
 # ------------------------------------------------------------------------------------------- search
