@@ -1,17 +1,276 @@
-"""``gcode-stiffness machine``: Show or import machine files.
-
-Not built yet (issue 8): the subcommand exists so ``--help`` is complete, and says so plainly when run.
-"""
+"""``gcode-stiffness machine``: show a machine file, or import one from a LinuxCNC genhexkins configuration."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import sys
+import textwrap
 
-from gcode_stiffness.cli.common import not_yet
+from gcode_stiffness.cli.common import emit, parse_floats
+from gcode_stiffness.errors import UsageError
+
+EXAMPLES = """\
+examples:
+  gcode-stiffness machine show samples/machines/ingersoll-nist.toml
+  gcode-stiffness machine from-linuxcnc samples/linuxcnc/genhexkins-default.hal \\
+      --ini samples/linuxcnc/genhexkins-default.ini -o hexapod.toml
+"""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
-        "machine", help="Show or import machine files", description="Show or import machine files."
+        "machine",
+        help="show a machine file, or import one from LinuxCNC",
+        description="Show a machine file, or import one from a LinuxCNC genhexkins configuration.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.set_defaults(run=not_yet("machine", 8))
+    sub = parser.add_subparsers(dest="machine_command", metavar="ACTION", parser_class=type(parser))
+
+    show = sub.add_parser(
+        "show",
+        help="the machine, its home strut lengths, constraints and stiffness, and workspace summary",
+        description=textwrap.dedent(
+            """\
+            Print the machine: geometry, strut law and limits, the home pose with its strut lengths and
+            constraint margins, the stiffness at home along x, y, z, and the workspace volume at zero
+            orientation (Masory & Wang's slice method; --no-workspace to skip it)."""
+        ),
+        epilog="example:\n  gcode-stiffness machine show samples/machines/ingersoll-nist.toml --no-workspace\n",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    show.add_argument("file", metavar="FILE", help="machine file (TOML)")
+    show.add_argument("--format", choices=("text", "json"), default="text", help="output format (default text)")
+    show.add_argument("--no-workspace", action="store_true", help="skip the workspace volume (takes seconds)")
+    show.add_argument("--resolution", metavar="MM", help="workspace slice and radial step [mm] (default automatic)")
+    show.set_defaults(run=run_show)
+
+    imp = sub.add_parser(
+        "from-linuxcnc",
+        help="convert a LinuxCNC genhexkins configuration (HAL, INI) into a machine file",
+        description=textwrap.dedent(
+            """\
+            Convert the genhexkins joint coordinates of a LinuxCNC HAL file (setp genhexkins.base.N.x ... and
+            genhexkins.platform.N.x ...; unset ones keep genhexkins' defaults) into a machine file. Units, home
+            pose, rapid rate, name and (usable) strut length limits come from the INI file. What LinuxCNC does
+            not describe -- strut stiffness, joint angle limits, singularity limit -- is filled with defaults
+            marked ASSUMED in the file, or given here."""
+        ),
+        epilog=(
+            "example:\n  gcode-stiffness machine from-linuxcnc samples/linuxcnc/genhexkins-default.hal "
+            "--ini samples/linuxcnc/genhexkins-default.ini -o hexapod.toml\n"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    imp.add_argument("hal", metavar="FILE.hal", help="HAL file with the genhexkins parameters")
+    imp.add_argument("--ini", metavar="FILE.ini", help="the configuration's INI file")
+    imp.add_argument("--units", metavar="mm|inch", help="linear units (default: the INI's [TRAJ] LINEAR_UNITS)")
+    imp.add_argument("--home", metavar="X,Y,Z[,A,B,C]", help="home pose, machine units and degrees (default INI)")
+    imp.add_argument("--name", help="machine name (default the INI's [EMC] MACHINE)")
+    imp.add_argument("--strut-stiffness", metavar="N_PER_M", help="strut axial stiffness [N/m] (ASSUMED 5e7)")
+    imp.add_argument("--length-range", metavar="MIN,MAX", help="strut length limits [mm] (default INI or ASSUMED)")
+    imp.add_argument("--max-joint-angle", metavar="DEG", help="joint angle limit [deg] (ASSUMED 30)")
+    imp.add_argument("--strut-diameter", metavar="MM", help="strut diameter for the interference check [mm]")
+    imp.add_argument("-o", "--output", metavar="FILE.toml", help="write the machine file here (default stdout)")
+    imp.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    imp.set_defaults(run=run_import)
+
+    def no_action(args: argparse.Namespace) -> int:
+        raise UsageError("machine", "expected an action: show or from-linuxcnc (see gcode-stiffness machine --help)")
+
+    parser.set_defaults(run=no_action)
+
+
+def _positive(option: str, text: str | None) -> float | None:
+    if text is None:
+        return None
+    value = parse_floats(option, text, (1,), "a positive number")[0]
+    if not value > 0:
+        raise UsageError(option, f"must be positive, got {text!r}")
+    return value
+
+
+def run_import(args: argparse.Namespace) -> int:
+    from gcode_stiffness.machine.linuxcnc import import_genhexkins
+
+    home = tuple(parse_floats("--home", args.home, (3, 6), "X,Y,Z or X,Y,Z,A,B,C")) if args.home else None
+    length_range = None
+    if args.length_range:
+        lo, hi = parse_floats("--length-range", args.length_range, (2,), "MIN,MAX [mm]")
+        length_range = (lo, hi)
+    angle = _positive("--max-joint-angle", args.max_joint_angle)
+    if angle is not None and angle > 180:
+        raise UsageError("--max-joint-angle", f"must not exceed 180, got {args.max_joint_angle!r}")
+    result = import_genhexkins(
+        args.hal,
+        args.ini,
+        units=args.units,
+        home=home,
+        name=args.name,
+        strut_stiffness_N_per_m=_positive("--strut-stiffness", args.strut_stiffness),
+        length_range_mm=length_range,
+        max_joint_angle_deg=angle,
+        strut_diameter_mm=_positive("--strut-diameter", args.strut_diameter),
+    )
+    inputs = [args.hal] + ([args.ini] if args.ini else [])
+    emit(result.toml, args.output, force=args.force, inputs=inputs)
+    if args.output not in (None, "-") and not getattr(args, "quiet", False):
+        sys.stderr.write(
+            f"wrote {args.output}: home strut lengths {', '.join(f'{v:.3f}' for v in result.home_lengths_mm)} mm; "
+            "check the values marked ASSUMED\n"
+        )
+    return 0
+
+
+def machine_summary(machine, workspace: bool = True, resolution: float | None = None) -> dict:
+    """What ``machine show`` prints, as a dict (lengths mm, angles deg, stiffness N/mm, volume mm³)."""
+    import numpy as np
+
+    from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS, evaluate_constraints
+    from gcode_stiffness.machine.stiffness import tip_stiffness
+
+    home = np.asarray(machine.home, dtype=float)[None, :]
+    lengths = tip_stiffness(machine, home, "rigid").lengths[0]
+    cons = evaluate_constraints(machine, home)
+    from gcode_stiffness.errors import GCodeStiffnessError
+
+    stiffness: dict = {}
+    for model in ("truss", "rigid"):
+        try:
+            ts = tip_stiffness(machine, home, model)
+        except GCodeStiffnessError as exc:  # the truss model needs the tool tip off the platform-joint plane
+            stiffness = {"note": str(exc)}
+            continue
+        if ts.valid[0]:
+            stiffness = {
+                **stiffness,
+                "model": model,
+                **{f"k_{a}": float(ts.along(np.eye(3)[i][None, :])[0]) for i, a in enumerate("xyz")},
+                "k_min": float(ts.weakest()[0]),
+            }
+            break
+    law = machine.strut_law
+    base_r = np.linalg.norm(machine.base_joints[:, :2] - machine.base_joints[:, :2].mean(0), axis=1)
+    plat_r = np.linalg.norm(machine.platform_joints[:, :2] - machine.platform_joints[:, :2].mean(0), axis=1)
+    out = {
+        "name": machine.name,
+        "source": machine.source,
+        "base_joint_radius_mm": float(base_r.mean()),
+        "platform_joint_radius_mm": float(plat_r.mean()),
+        "tool_tip_mm": [float(v) for v in machine.tool_tip],
+        "strut_law": {
+            "kind": law.kind,
+            "k1_N_per_mm": law.k1,
+            "k2_N_per_mm": law.k2,
+            "L1_mm": _n(law.L1),
+            "L2_mm": _n(law.L2),
+        },
+        "length_min_mm": [float(v) for v in machine.length_min],
+        "length_max_mm": [float(v) for v in machine.length_max],
+        "strut_diameter_mm": machine.strut_diameter,
+        "joint_mounting": machine.joint_mounting,
+        "base_max_angle_deg": [math.degrees(v) for v in machine.base_max_angle],
+        "platform_max_angle_deg": [math.degrees(v) for v in machine.platform_max_angle],
+        "max_condition_number": machine.max_condition_number,
+        "rapid_mm_per_min": machine.rapid_mm_per_min,
+        "home": [*(float(v) for v in machine.home[:3]), *(math.degrees(v) for v in machine.home[3:])],
+        "home_strut_lengths_mm": [float(v) for v in lengths],
+        "home_reachable": bool(cons.reachable[0]),
+        "home_binding": str(cons.binding[0]),
+        "home_margins": {k: _n(float(cons.margins[k][0])) for k in CONSTRAINT_KINDS if k in cons.margins},
+        "home_stiffness": stiffness,
+        "workspace": None,
+    }
+    if workspace:
+        try:
+            from gcode_stiffness.machine.workspace import workspace_volume
+        except ImportError:  # the workspace module lands with issue 3
+            out["workspace"] = {"status": "not available"}
+        else:
+            ws = workspace_volume(machine, resolution=resolution)
+            out["workspace"] = {
+                "orientation_deg": [0.0, 0.0, 0.0],
+                "method": ws.method,
+                "volume_mm3": ws.volume,
+                "z_min_mm": _n(ws.z_min),
+                "z_max_mm": _n(ws.z_max),
+                "resolution": {k: float(v) for k, v in ws.resolution.items()},
+            }
+    return out
+
+
+def _n(v: float) -> float | None:
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def render_show(s: dict) -> str:
+    def vec(values, fmt="{:.3f}") -> str:
+        return ", ".join(fmt.format(v) for v in values)
+
+    law = s["strut_law"]
+    if law["kind"] == "linear":
+        law_text = (
+            f"linear, {law['k1_N_per_mm']:,.0f} N/mm at {law['L1_mm']:g} mm, "
+            f"{law['k2_N_per_mm']:,.0f} N/mm at {law['L2_mm']:g} mm"
+        )
+    else:
+        law_text = f"constant, {law['k1_N_per_mm']:,.0f} N/mm"
+    lo, hi = s["length_min_mm"], s["length_max_mm"]
+    lines = [
+        f"machine: {s['name']}",
+        f"file: {s['source']}",
+        f"base joints: mean radius {s['base_joint_radius_mm']:.3f} mm; platform joints: mean radius "
+        f"{s['platform_joint_radius_mm']:.3f} mm; tool tip (platform frame): {vec(s['tool_tip_mm'])} mm",
+        f"struts: {law_text}; diameter {s['strut_diameter_mm']:g} mm",
+        f"joints: {s['joint_mounting']} mounting, max angle base {vec(sorted(set(s['base_max_angle_deg'])), '{:g}')} "
+        f"/ platform {vec(sorted(set(s['platform_max_angle_deg'])), '{:g}')} deg; "
+        f"max condition number {s['max_condition_number']:g}; rapid {s['rapid_mm_per_min']:g} mm/min",
+        f"home pose: x, y, z = {vec(s['home'][:3])} mm; a, b, c = {vec(s['home'][3:], '{:g}')} deg",
+        "home strut lengths [mm]:",
+    ]
+    for i, length in enumerate(s["home_strut_lengths_mm"]):
+        stroke = (length - lo[i]) / (hi[i] - lo[i]) * 100
+        lines.append(f"  strut {i + 1}: {length:10.4f}  (limits {lo[i]:g} .. {hi[i]:g}, {stroke:.1f} % of stroke)")
+    margins = ", ".join(f"{k} {v:.3f}" for k, v in s["home_margins"].items() if v is not None)
+    lines.append(
+        f"home constraints: {'reachable' if s['home_reachable'] else 'NOT reachable'} "
+        f"(binding {s['home_binding']}); margins {margins}"
+    )
+    k = s["home_stiffness"]
+    if "note" in k:
+        lines.append(f"note: {k['note']}")
+    if "model" in k:
+        lines.append(
+            f"home stiffness ({k['model']}): k_x {k['k_x']:,.0f}, k_y {k['k_y']:,.0f}, k_z {k['k_z']:,.0f}, "
+            f"weakest {k['k_min']:,.0f} N/mm"
+        )
+    else:
+        lines.append("home stiffness: none (singular pose)")
+    ws = s["workspace"]
+    if ws is None:
+        pass
+    elif ws.get("status") == "not available":
+        lines.append("workspace: not available (gcode_stiffness.machine.workspace is missing)")
+    elif ws["volume_mm3"] > 0:
+        lines.append(
+            f"workspace at zero orientation ({ws['method']}): {ws['volume_mm3'] / 1e9:.4g} m³, "
+            f"z {ws['z_min_mm']:.1f} .. {ws['z_max_mm']:.1f} mm"
+        )
+    else:
+        lines.append("workspace at zero orientation: empty")
+    return "\n".join(lines) + "\n"
+
+
+def run_show(args: argparse.Namespace) -> int:
+    from gcode_stiffness.machine.spec import load_machine
+
+    machine = load_machine(args.file)
+    resolution = _positive("--resolution", args.resolution)
+    summary = machine_summary(machine, workspace=not args.no_workspace, resolution=resolution)
+    if args.format == "json":
+        emit(json.dumps(summary, indent=2) + "\n")
+    else:
+        emit(render_show(summary))
+    return 0
