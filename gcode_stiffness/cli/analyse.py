@@ -24,6 +24,7 @@ from gcode_stiffness.cli.common import (
     parse_offset,
     parse_positive,
     write_atomic,
+    write_frame_csv,
 )
 from gcode_stiffness.errors import NotYetImplementedError, UsageError
 from gcode_stiffness.evaluate import Evaluation, LoadSpec, Placement, Summary
@@ -224,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
         assert ev is not None
         if args.csv:
             frame = ev.to_frame()
-            write_atomic(args.csv, lambda h: frame.to_csv(h, index=False, float_format="%.10g", lineterminator="\n"))
+            write_atomic(args.csv, lambda h: write_frame_csv(h, frame), binary=True)
         if args.parquet:
             _write_parquet_chunks(args.parquet, iter([ev.to_frame()]))
         if args.html:
@@ -262,13 +263,13 @@ def _stream(args: argparse.Namespace, machine, options, settings: dict) -> Repor
     def write_csv(handle) -> None:
         header = True
         for frame in frames():
-            frame.to_csv(handle, index=False, header=header, float_format="%.10g", lineterminator="\n")
+            write_frame_csv(handle, frame, header=header)
             header = False
 
     if args.csv and args.parquet:
         raise UsageError("--parquet", "give --csv or --parquet, not both, for a streamed analysis")
     if args.csv:
-        write_atomic(args.csv, write_csv)
+        write_atomic(args.csv, write_csv, binary=True)
     elif args.parquet:
         _write_parquet_chunks(args.parquet, frames())
     else:

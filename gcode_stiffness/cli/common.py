@@ -71,6 +71,7 @@ def write_atomic(
     write: Callable[[io.TextIOBase], None],
     force: bool = True,
     inputs: Sequence[str | os.PathLike[str]] = (),
+    binary: bool = False,
 ) -> None:
     """Write a text file through a temporary file in the same folder and an atomic rename.
 
@@ -95,7 +96,8 @@ def write_atomic(
         raise UsageError(str(path), f"folder {str(directory)!r} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+        mode = {"mode": "wb"} if binary else {"mode": "w", "encoding": "utf-8", "newline": ""}
+        with os.fdopen(fd, **mode) as handle:
             write(handle)
         os.replace(tmp, target)
     except BaseException:
@@ -185,3 +187,17 @@ def parse_positive(option: str, text: str, what: str = "a positive number") -> f
     if not (math.isfinite(value) and value > 0):
         raise UsageError(option, f"must be a positive number, got {text!r}")
     return value
+
+
+def write_frame_csv(handle, frame: pd.DataFrame, header: bool = True) -> None:
+    """Write a DataFrame as CSV to a binary handle with pyarrow's C++ writer (several times faster than pandas).
+
+    Floats are written in shortest round-trip form (no digits lost), booleans as ``true``/``false``, strings
+    quoted only where needed.
+    """
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    options = pa_csv.WriteOptions(include_header=header, quoting_style="needed")
+    pa_csv.write_csv(table, handle, write_options=options)
