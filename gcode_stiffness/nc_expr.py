@@ -144,13 +144,25 @@ def parse_expression(text: str, low: str, pos: int, depth: int = 0) -> tuple[tup
     return node, p + 1
 
 
+_WORD_OPS = {
+    "m": ("mod",),
+    "a": ("and",),
+    "x": ("xor",),
+    "e": ("eq",),
+    "n": ("ne",),
+    "g": ("gt", "ge"),
+    "l": ("lt", "le"),
+    "o": ("or",),
+}
+
+
 def _read_op(low: str, p: int) -> tuple[str, int] | None:
-    if low.startswith("**", p):
-        return "**", p + 2
-    c = low[p : p + 1]
-    if c in ("*", "/", "+", "-"):
+    c = low[p]
+    if c == "*":
+        return ("**", p + 2) if low.startswith("**", p) else ("*", p + 1)
+    if c == "/" or c == "+" or c == "-":
         return c, p + 1
-    for word in ("mod", "and", "xor", "eq", "ne", "gt", "ge", "lt", "le", "or"):
+    for word in _WORD_OPS.get(c, ()):
         if low.startswith(word, p):
             return word, p + len(word)
     return None

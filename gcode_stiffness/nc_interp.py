@@ -674,7 +674,9 @@ class Interpreter:
                 sc = scan_line(text)
             except ScanError as exc:
                 raise self.err(exc.column, exc.reason) from None
-            if sc.dynamic:
+            if sc.dynamic and (self.loops or self.calls or sc.oword is not None):
+                # only lines that can run again (inside loops and subroutines, o-word lines) are kept,
+                # so a long straight program with expressions does not hold every parsed line
                 self.scan_cache[i] = sc
         return sc
 
