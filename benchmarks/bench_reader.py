@@ -12,8 +12,9 @@ Run ``.venv/bin/python benchmarks/bench_reader.py`` (corpus from ``GCODE_STIFFNE
 
 then streams a generated 2,000,000-line program through ``iter_move_chunks`` + ``iter_interpolate`` in a fresh
 subprocess and reports its peak resident memory (``resource.getrusage``, so the number is the whole process).
-Timings are the best of ``--repeat`` runs (pygcode: one run unless ``--repeat-baseline``). The last line is the
-headline: reader lines/s and its ratio to pygcode.
+Timings are the best of ``--repeat`` interleaved rounds (the slow pygcode and strict baselines: of
+``--repeat-baseline`` rounds); the machine's load still moves the absolute numbers, less so the ratios.
+The last line is the headline: reader lines/s and its ratio to pygcode.
 """
 
 from __future__ import annotations
@@ -97,7 +98,9 @@ def write_big_program(path: Path, n_lines: int) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3, help="runs per timing (best is kept)")
-    parser.add_argument("--repeat-baseline", type=int, default=1, help="runs of the slow pygcode baseline")
+    parser.add_argument(
+        "--repeat-baseline", type=int, default=2, help="runs of the slow baselines (pygcode, strict reader)"
+    )
     parser.add_argument("--stream-lines", type=int, default=2_000_000, help="lines of the generated program")
     parser.add_argument("--no-stream", action="store_true", help="skip the streaming memory check")
     parser.add_argument("--stream-child", metavar="PATH", help=argparse.SUPPRESS)
@@ -120,7 +123,10 @@ def main(argv: list[str] | None = None) -> int:
     if missing:
         print(f"corpus files missing under {corpus}: {', '.join(missing)} (set GCODE_STIFFNESS_CORPUS)")
         return 2
-    print(f"python {sys.version.split()[0]}, corpus {corpus}, best of {args.repeat} (pygcode {args.repeat_baseline})")
+    print(
+        f"python {sys.version.split()[0]}, corpus {corpus}, "
+        f"best of {args.repeat} rounds (baselines {args.repeat_baseline})"
+    )
     header = f"{'file':20s} {'lines':>7s} {'pygcode':>9s} {'tok batch':>10s} {'tok line':>9s} {'reader':>9s}"
     header += f" {'strict':>8s} {'rd+interp':>10s} {'reader/pygcode':>15s}"
     print(header)
@@ -129,15 +135,27 @@ def main(argv: list[str] | None = None) -> int:
         path = corpus / name
         lines = path.read_text(encoding="utf-8").splitlines()
         n = len(lines)
-        t_py = best_of(lambda lines=lines: pygcode_baseline(lines), args.repeat_baseline)
-        t_batch = best_of(lambda lines=lines: tokenize_lines_fast(lines), args.repeat)
-        t_line = best_of(lambda lines=lines: [tokenize_line_fast(t, i) for i, t in enumerate(lines, 1)], args.repeat)
+        # Interleaved rounds (every path once per round, best of the rounds kept), so that load from other
+        # processes on the machine hits the baseline and the fast paths alike.
+        jobs = {
+            "pygcode": lambda lines=lines: pygcode_baseline(lines),
+            "batch": lambda lines=lines: tokenize_lines_fast(lines),
+            "line": lambda lines=lines: [tokenize_line_fast(t, i) for i, t in enumerate(lines, 1)],
+        }
         if read_program is not None:
-            t_reader = best_of(lambda path=path: read_program(path), args.repeat)
-            t_strict = best_of(lambda path=path: read_program(path, tokenizer="strict"), 1)
-            t_interp = best_of(lambda path=path: interpolate(read_program(path)), args.repeat)
-        else:
-            t_reader = t_strict = t_interp = float("nan")
+            jobs["reader"] = lambda path=path: read_program(path)
+            jobs["strict"] = lambda path=path: read_program(path, tokenizer="strict")
+            jobs["interp"] = lambda path=path: interpolate(read_program(path))
+        best = dict.fromkeys(("pygcode", "batch", "line", "reader", "strict", "interp"), float("inf"))
+        for round_ in range(max(args.repeat, args.repeat_baseline)):
+            for key, job in jobs.items():
+                if key in ("pygcode", "strict") and round_ >= args.repeat_baseline:
+                    continue
+                best[key] = min(best[key], best_of(job, 1))
+        if read_program is None:
+            best["reader"] = best["strict"] = best["interp"] = float("nan")
+        t_py, t_batch, t_line = best["pygcode"], best["batch"], best["line"]
+        t_reader, t_strict, t_interp = best["reader"], best["strict"], best["interp"]
         for key, value in (("lines", n), ("pygcode", t_py), ("batch", t_batch), ("line", t_line)):
             totals[key] += value
         for key, value in (("reader", t_reader), ("strict", t_strict), ("interp", t_interp)):
