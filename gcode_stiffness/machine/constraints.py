@@ -105,8 +105,9 @@ class ConstraintResult:
         The strut index pairs of ``values["strut_distance"]``'s columns.
     reachable : ndarray of bool, shape (N,)
         Every evaluated margin ≥ 0 (False for a non-finite pose).
-    binding : ndarray of str, shape (N,)
-        The kind with the smallest margin (:data:`INVALID_POSE` for a non-finite pose).
+    binding : ndarray of object (str), shape (N,)
+        The kind with the smallest margin (:data:`INVALID_POSE` for a non-finite pose; ``""`` when no kind was
+        evaluated).
     kinds : tuple of str
         The kinds evaluated.
     """
@@ -115,7 +116,7 @@ class ConstraintResult:
     values: dict[str, Array]
     pairs: NDArray[np.int64]
     reachable: NDArray[np.bool_]
-    binding: NDArray[np.str_]
+    binding: NDArray[np.object_]
     kinds: tuple[str, ...] = field(default=CONSTRAINT_KINDS)
 
     @property
@@ -200,25 +201,44 @@ def evaluate_constraints(
     n = p.shape[0]
     pairs = np.array(ALL_PAIRS if all_pairs else ADJACENT_PAIRS, dtype=np.int64)
     want = set(kinds)
+    # np.empty, not np.full: the kernel writes every finite row, and pre-filling 1M-row arrays costs as much
+    # as a third of the whole evaluation (page faults); non-finite rows are filled with NaN below
     out_values = {
-        "lengths": np.full((n, 6), np.nan),
-        "theta_base": np.full((n, 6), np.nan),
-        "theta_platform": np.full((n, 6), np.nan),
-        "strut_distance": np.full((n, pairs.shape[0]), np.nan),
-        "condition_number": np.full(n, np.nan),
+        "lengths": np.empty((n, 6)),
+        "theta_base": np.empty((n, 6)),
+        "theta_platform": np.empty((n, 6)),
+        "strut_distance": np.empty((n, pairs.shape[0])),
+        "condition_number": np.empty(n),
     }
-    out_margins = {k: np.full(n, np.nan) for k in CONSTRAINT_KINDS}
+    out_margins = {k: np.empty(n) for k in CONSTRAINT_KINDS}
+    reachable = np.zeros(n, dtype=bool)
+    which = np.full(n, len(kinds), dtype=np.int64)
     finite = np.all(np.isfinite(p), axis=1)
-    idx = np.flatnonzero(finite)
-    tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
+    if finite.all():
+        tasks: list = [slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK)]
+    else:
+        for arr in (*out_values.values(), *out_margins.values()):
+            arr[~finite] = np.nan
+        idx = np.flatnonzero(finite)
+        tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
     consts = _Constants.of(machine, pairs)
+    order = tuple(kinds)
 
-    def run(sel: NDArray[np.int64]) -> None:
+    def run(sel) -> None:
         vals, margins = _kernel(consts, p[sel], want)
-        for key, v in vals.items():
-            out_values[key][sel] = v
-        for key, m in margins.items():
-            out_margins[key][sel] = m
+        for key, arr in out_values.items():
+            arr[sel] = vals.get(key, np.nan)
+        for key, arr in out_margins.items():
+            arr[sel] = margins.get(key, np.nan)
+        if order:
+            stack = np.stack([margins[k] for k in order])
+            with np.errstate(invalid="ignore"):
+                reachable[sel] = np.all(stack >= 0, axis=0)
+            # a margin that could not be evaluated (NaN: a zero-length strut) counts as the tightest
+            which[sel] = np.argmin(np.where(np.isnan(stack), -np.inf, stack), axis=0)
+        else:
+            reachable[sel] = True
+            which[sel] = 0
 
     nworkers = min(workers or min(os.cpu_count() or 1, 8), len(tasks))
     if nworkers <= 1:
@@ -229,22 +249,12 @@ def evaluate_constraints(
             list(pool.map(run, tasks))
 
     if state is not None and np.shape(state.lengths) == (n, 6):
-        # keep the caller's lengths where given (identical up to rounding; saves nothing but consistency)
+        # the caller's lengths where given (identical up to rounding)
         out_values["lengths"] = np.where(finite[:, None], np.asarray(state.lengths, dtype=float), np.nan)
 
-    stack = np.stack([out_margins[k] for k in kinds], axis=0) if kinds else np.zeros((0, n))
-    with np.errstate(invalid="ignore"):
-        reachable = finite & np.all(stack >= 0, axis=0)
-    names = np.array((*kinds, INVALID_POSE), dtype=object)
-    if kinds:
-        safe = np.where(np.isnan(stack), np.inf, stack)
-        which = np.argmin(safe, axis=0)
-    else:
-        which = np.zeros(n, dtype=np.int64)
-    which = np.where(finite, which, len(kinds))
-    binding = names[which].astype(str) if n else np.array([], dtype=str)
-    if not kinds:
-        binding = np.where(finite, "", INVALID_POSE)
+    names = np.array((*kinds, INVALID_POSE) if kinds else ("", INVALID_POSE), dtype=object)
+    which[~finite] = len(names) - 1
+    binding = names[which]
     return ConstraintResult(
         margins={k: out_margins[k] for k in CONSTRAINT_KINDS},
         values=out_values,
@@ -565,8 +575,8 @@ def _sturm(d: list[Array], e2: list[Array], x: Array, with_newton: bool = False)
     """
     m = len(d)
     q = d[0] - x
-    count = (q < 0).astype(float)
     if not with_newton:
+        count = (q < 0).astype(float)
         for i in range(1, m):
             q = d[i] - x - e2[i - 1] / q
             count += q < 0
@@ -577,6 +587,5 @@ def _sturm(d: list[Array], e2: list[Array], x: Array, with_newton: bool = False)
         ratio = e2[i - 1] / q
         dq = -1.0 + ratio * dq / q
         q = d[i] - x - ratio
-        count += q < 0
         dlogp = dlogp + dq / q
-    return count, q, dq, dlogp
+    return None, q, dq, dlogp
