@@ -100,8 +100,13 @@ def test_iter_tokenize_fast_matches_batch():
 # ---------------------------------------------------------------- corpus
 
 
+def _param(path: Path):
+    # The big CAM files take seconds each through pygcode.
+    return pytest.param(path, id=path.name, marks=[pytest.mark.slow] if path.stat().st_size > 100_000 else [])
+
+
 @pytest.mark.skipif(not CORPUS_FILES, reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)")
-@pytest.mark.parametrize("path", CORPUS_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [_param(p) for p in CORPUS_FILES])
 def test_corpus_file_fast_equals_strict(path):
     lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
     n_fast, n_strict = check_lines(lines)
