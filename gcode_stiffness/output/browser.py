@@ -61,22 +61,35 @@ def dump_dom(html_path: str | os.PathLike[str], *, budget_ms: int = 20000, timeo
     return proc.stdout, proc.stderr
 
 
+def page_height(html_path: str | os.PathLike[str], *, budget_ms: int = 20000) -> int | None:
+    """The rendered page's height [CSS px] as the report records it (``data-page-height``), or None."""
+    import re
+
+    dom, _ = dump_dom(html_path, budget_ms=budget_ms)
+    found = re.search(r'<html[^>]*\sdata-page-height="(\d+)"', dom)
+    return int(found.group(1)) if found else None
+
+
 def screenshot(
     html_path: str | os.PathLike[str],
     png_path: str | os.PathLike[str],
     *,
     width: int = 1200,
-    height: int = 3200,
+    height: int | None = None,
     budget_ms: int = 20000,
     timeout: float = 120.0,
 ) -> Path:
     """Save a PNG of a page (``width × height`` CSS pixels) after its scripts ran.
+
+    Without ``height``, the whole page (:func:`page_height`, 3200 px if the page does not say).
 
     Raises
     ------
     RuntimeError
         When Chromium wrote no PNG (its stderr is in the message).
     """
+    if height is None:
+        height = page_height(html_path, budget_ms=budget_ms) or 3200
     target = Path(png_path).resolve()
     target.unlink(missing_ok=True)
     url = Path(html_path).resolve().as_uri()

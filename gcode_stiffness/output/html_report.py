@@ -88,6 +88,8 @@ text-align:left;vertical-align:top}th{background:#f5f5f5}td.num{text-align:right
 code,.nc{font-family:ui-monospace,Menlo,Consolas,monospace;white-space:pre-wrap}
 #js-error{display:none;background:#fde8e8;color:#9b1c1c;padding:8px;border-radius:4px}
 .note{color:#555;font-size:.9em}
+.maps{display:grid;grid-template-columns:repeat(auto-fit,minmax(360px,1fr));gap:12px}.maps .plot{height:420px}
+details>summary{cursor:pointer;color:#234;margin:6px 0}
 """
 
 # Runs first: records any JavaScript error or CSP violation in data-js-errors and shows it (the headless
@@ -118,7 +120,9 @@ _RENDER = """
     jobs.push(Plotly.newPlot(el, spec.data, spec.layout, spec.config));
   });
   Promise.all(jobs).then(function(){
-    document.documentElement.setAttribute('data-figures-rendered', String(jobs.length));
+    var root=document.documentElement;
+    root.setAttribute('data-figures-rendered', String(jobs.length));
+    root.setAttribute('data-page-height', String(root.scrollHeight));  // for full-page screenshots
   });
 })();
 """
@@ -615,19 +619,26 @@ def _placement_section(figs: _Figures, ranking) -> list[str]:
     return parts
 
 
-def _frame_table(frame) -> str:
-    shown = frame.head(MAX_TABLE_ROWS)
-    more = f'<p class="note">First {MAX_TABLE_ROWS} of {len(frame)} rows.</p>' if len(frame) > MAX_TABLE_ROWS else ""
-    rows = []
-    for rec in shown.itertuples(index=False, name=None):
-        rows.append([v.item() if isinstance(v, np.generic) else v for v in rec])
-    return _table([str(c) for c in frame.columns], rows) + more
+def _frame_table(frame, visible: int = 20) -> str:
+    """The first ``visible`` rows as a table, the next ones (up to :data:`MAX_TABLE_ROWS`) folded away."""
+
+    def rows(part):
+        return [[v.item() if isinstance(v, np.generic) else v for v in rec] for rec in part.itertuples(False, None)]
+
+    headers = [str(c) for c in frame.columns]
+    out = _table(headers, rows(frame.head(visible)))
+    rest = frame.iloc[visible:MAX_TABLE_ROWS]
+    if len(rest):
+        out += f"<details><summary>{len(rest)} more row(s)</summary>{_table(headers, rows(rest))}</details>"
+    if len(frame) > MAX_TABLE_ROWS:
+        out += f'<p class="note">First {MAX_TABLE_ROWS} of {len(frame)} rows.</p>'
+    return out
 
 
 def _map_section(figs: _Figures, maps) -> list[str]:
     if isinstance(maps, dict):
         maps = [maps]
-    parts = ["<h2>Stiffness maps</h2>"]
+    parts = ["<h2>Stiffness maps</h2>", '<div class="maps">']
     for i, m in enumerate(maps):
         try:
             x = np.asarray(m["x"], dtype=float).ravel()
@@ -641,7 +652,7 @@ def _map_section(figs: _Figures, maps) -> list[str]:
         load = m.get("load", "")
         heading = m.get("title") or (f"z = {_fmt(float(z))} mm" if z is not None else f"map {i + 1}")
         ku = finite_or_nan(k * N_PER_UM_PER_N_PER_MM)
-        parts.append(f"<h3>{_esc(heading)}{' · load ' + _esc(load) if load else ''}</h3>")
+        parts.append(f"<div><h3>{_esc(heading)}{' · load ' + _esc(load) if load else ''}</h3>")
         finite = ku[np.isfinite(ku)]
         if finite.size:
             parts.append(
@@ -666,10 +677,12 @@ def _map_section(figs: _Figures, maps) -> list[str]:
                 {
                     "xaxis": {"title": {"text": "x [mm]"}},
                     "yaxis": {"title": {"text": "y [mm]"}, "scaleanchor": "x"},
+                    "margin": {"l": 60, "r": 10, "t": 10, "b": 45},
                 },
-                tall=True,
             )
         )
+        parts.append("</div>")
+    parts.append("</div>")
     return parts
 
 
