@@ -91,17 +91,43 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
+class _Terminated(BaseException):
+    """Raised in the main thread on SIGTERM, so ``finally`` blocks remove temporary files before exiting."""
+
+
+def _terminate_like_interrupt():
+    """On SIGTERM (``kill``), unwind like Ctrl-C: outputs are written to temporary files that are only renamed
+    onto their targets when complete, and unwinding deletes them, so a killed run leaves nothing behind.
+
+    Returns the previous handler (to restore), or None when no handler could be installed.
+    """
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def handler(signum, frame):
+        raise _Terminated()
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # not allowed here (embedded interpreter)
+        return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit code."""
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else argv))
     logging.basicConfig(
-        level=logging.WARNING if args.quiet else (logging.INFO if args.verbose else logging.WARNING),
+        level=logging.ERROR if args.quiet else (logging.INFO if args.verbose else logging.WARNING),
         format="%(levelname)s: %(message)s",
     )
     if args.command is None:
         parser.print_help(sys.stderr)
         return EXIT_BAD_INPUT
+    previous = _terminate_like_interrupt()
     try:
         return int(args.run(args))
     except GCodeStiffnessError as exc:
@@ -112,5 +138,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
+    except _Terminated:
+        sys.stderr.write("terminated\n")
+        return 143
     except BrokenPipeError:
         return EXIT_OK
+    finally:
+        if previous is not None:
+            import signal
+
+            signal.signal(signal.SIGTERM, previous)

@@ -218,16 +218,20 @@ def tip_stiffness(
     valid = np.zeros(n, dtype=bool)
     lengths = np.full((n, 6), np.nan)
     kstrut = np.full((n, 6), np.nan)
-    groups = [(float(v), np.flatnonzero(tl == v)) for v in np.unique(tl[np.isfinite(tl)])]
+    # non-finite poses stay invalid (NaN) without entering the kernel
+    usable = np.all(np.isfinite(p), axis=1) & np.isfinite(tl)
+    groups = [(float(v), np.flatnonzero(usable & (tl == v))) for v in np.unique(tl[usable])]
     for length, idx in groups:
         truss = _platform_truss(machine, length) if model == "truss" else None
-        if idx.size == n:  # one tool length for all poses (the usual case): slices, no fancy indexing
+        if idx.size == n and usable.all():  # one tool length, all finite (the usual case): plain slices
             tasks = [slice(i, min(i + CHUNK, n)) for i in range(0, n, CHUNK)]
         else:
             tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
 
         def run(sel: slice | NDArray[np.int64], length: float = length, truss: _Truss | None = truss) -> None:
-            c, ok, lens, ks = _kernel(machine, p[sel], length, truss)
+            # far-out poses overflow or divide by zero inside; the validity flags carry that, not warnings
+            with np.errstate(all="ignore"):
+                c, ok, lens, ks = _kernel(machine, p[sel], length, truss)
             compliance[sel], valid[sel], lengths[sel], kstrut[sel] = c, ok, lens, ks
 
         nworkers = min(workers or min(os.cpu_count() or 1, 8), len(tasks))
