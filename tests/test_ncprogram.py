@@ -318,3 +318,29 @@ def test_chunks_concatenate_to_whole():
     np.testing.assert_array_equal(joined.end, whole.end)
     np.testing.assert_array_equal(joined.line, whole.line)
     assert RAPID in whole.motion and FEED not in whole.motion
+
+
+# Arc radius tolerance in LinuxCNC's three regimes (notes §4; tests/interp/bad/README.arc-radius-tolerance):
+# with r1 = R - d and r2 = R + d, abs_err = 2d. t_abs = 0.0283 mm (0.00283 in), t_rel = 0.1 %.
+ARC_REGIMES = [
+    ("g21", 25.0, 0.0099 * math.sqrt(2), True),  # small: abs_err 0.0280 < t_abs
+    ("g21", 25.0, 0.0101 * math.sqrt(2), False),  # small: abs_err 0.0286 > t_abs (and rel 0.11 %)
+    ("g21", 1000.0, 0.45, True),  # medium: abs_err 0.9 > t_abs but rel 0.09 % < 0.1 %
+    ("g21", 1000.0, 0.55, False),  # medium: abs_err 1.1, rel 0.11 %
+    ("g21", 5000.0, 1.35, True),  # big: abs_err 2.7 < 100·t_abs = 2.83, rel 0.054 %
+    ("g21", 5000.0, 1.45, False),  # big: abs_err 2.9 > 100·t_abs although rel 0.058 % < 0.1 %
+    ("g20", 1.0, 0.00135, True),  # inch small: abs_err 0.0027 in < 0.00283 in
+    ("g20", 1.0, 0.00150, False),  # inch small: abs_err 0.0030 in
+]
+
+
+@pytest.mark.parametrize(("units", "radius", "d", "ok"), ARC_REGIMES)
+def test_arc_radius_tolerance_regimes(units, radius, d, ok):
+    prog = f"{units}\nf1\ng0 x0 y0 z0\ng2 x{2 * radius} y0 i{radius - d:.6f}\nm2\n"
+    if ok:
+        assert read_program(prog).motion[-1] == ARC
+    else:
+        with pytest.raises(NCProgramError) as info:
+            read_program(prog)
+        assert info.value.line == 4
+        assert info.value.reason.startswith("Radius to end of arc differs from radius to start")
