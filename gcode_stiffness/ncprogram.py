@@ -22,7 +22,12 @@ What is interpreted, and how (LinuxCNC semantics unless said otherwise)
   arcs fail when ``abs_err > 100·t_abs`` or ``abs_err > t_abs and rel_err > 0.001`` with t_abs = 0.0283 mm
   (0.00283 in); R arcs fail when ``chord/2 − |R| > 0.00127 mm`` (0.00005 in) and snap to a half circle below.
 * Canned cycles G73, G81–G89 with G98/G99, R plane, Q pecks, L repeats, G91 forms, in G17/G18/G19, expanded into
-  ``CYCLE`` legs (dwells as ``DWELL`` rows); G80. Peck retract of G73/G83 is 0.254 mm (0.010 in) as in LinuxCNC.
+  ``CYCLE`` legs (dwells as ``DWELL`` rows) as LinuxCNC's ``interp_cycles.cc`` does: the "initial level" (the
+  normal-axis position when a run of cycle blocks began) is what G91 R is relative to and what G98 returns to;
+  G73/G83 peck with a 0.254 mm (0.010 in) back-off, G83 retracting to R; G84 and G89 feed out to the clear plane,
+  G85 feeds out to R; G87 K in G91 is relative to the bottom. G88's manual retract is modelled as a rapid to the
+  clear plane (LinuxCNC does not move there; the next move would start from a position the interpreter assumes).
+  Zero-length legs are dropped. R, the depth word, Q, P and I/J/K are sticky while the same cycle continues.
 * Work offsets G54–G59.3 from a table (``work_offsets``), G10 L2/L20 in the program (no R rotation), G92,
   G92.1, G92.2, G92.3, G53 (one block), G28/G30 (positions from ``work_offsets["G28"/"G30"]`` or #5161–5166 /
   #5181–5186, default 0), G28.1/G30.1.
@@ -248,8 +253,10 @@ def iter_move_chunks(
     rapid_mm_per_min : float
         Rapid traverse rate for the durations of rapids [mm/min].
     tokenizer : {"auto", "fast", "strict"}
-        "fast"/"auto" try :func:`gcode_stiffness.nc_fasttokens.tokenize_line_fast` first (strict when it returns
-        None or is not installed); "strict" uses :func:`tokenize_line_strict` only.
+        "fast"/"auto" try the fast tokenizer first (:func:`gcode_stiffness.nc_fasttokens.tokenize_lines_fast` on
+        each batch of 8192 lines read, ``tokenize_line_fast`` for lines revisited by loops), strict where it returns
+        None or when the module is not installed; "strict" uses :func:`tokenize_line_strict` only. Both give the
+        same blocks, so the same table.
     max_blocks : int
         Limit on executed blocks (loops count every pass).
     block_delete : bool
