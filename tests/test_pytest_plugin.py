@@ -12,7 +12,8 @@ pytest_plugins = ["pytester"]
 REPO = Path(__file__).resolve().parents[1]
 MACHINE = REPO / "samples" / "machines" / "ingersoll-nist.toml"
 CASE_STUDY = REPO / "samples" / "case-study" / "planar-path.nc"
-PLUGIN = ("-p", "gcode_stiffness.pytest_plugin")
+# The plugin is installed through the pytest11 entry point (pyproject.toml), so pytester runs load it already.
+PLUGIN: tuple[str, ...] = ()
 
 
 @pytest.fixture(scope="module", autouse=True)
