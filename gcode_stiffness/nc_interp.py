@@ -1455,6 +1455,8 @@ class Interpreter:
             if a0 == a1 and b0 == b1:
                 raise self.err(col["R"], "Current point same as end point of arc")
             abs_r = abs(radius)
+            if abs_r < RADIUS_TOL[u]:
+                raise self.err(col["R"], "Zero-radius arc")
             mid_a, mid_b = (a0 + a1) / 2.0, (b0 + b1) / 2.0
             half = math.hypot(mid_a - a1, mid_b - b1)
             if half - abs_r > RADIUS_TOL[u]:

@@ -251,6 +251,7 @@ ERRORS = [
     ("G21\nG2 F1 X1\n", 2, "R i j k words all missing for arc"),
     ("G21 F1\nG2 X50 Y0 R10\n", 2, "Arc radius too small to reach end point"),
     ("G21 F1\nG0 X0\nG2 X0 R5\n", 3, "Current point same as end point of arc"),
+    ("G21 F1\nG0 X0\nG2 X0.001 R0\n", 3, "Zero-radius arc"),
     ("G21 F1\nG17 G2 X1 I1 K1\n", 2, "K word given for arc in xy plane"),
     ("G21 F1\nG2 X1 I1 R1\n", 2, "Mixed radius-ijk format for arc"),
     ("G21\nG0 G1 X1\n", 2, "Two G codes used from same modal group"),
