@@ -886,6 +886,8 @@ class Interpreter:
             if "o" in text or "O" in text:
                 ow = self._oword_at(j)
                 if ow is not None and ow[0] == label and ow[1] in keywords:
+                    # skipped lines count as executed blocks, so skipping inside a loop is bounded too
+                    self._spend((j - start) // 16)
                     return j
             j += 1
 
