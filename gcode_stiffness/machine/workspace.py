@@ -232,8 +232,8 @@ def workspace_volume(
         Rotations a, b, c [rad]; default zero orientation. With K > 1 this is the dexterous volume.
     method : {"slices", "voxels"}
     resolution : float, optional
-        Slices: ``ΔZ`` and ``Δρ`` [mm]; voxels: the cell edge ``h`` [mm]. Default: 1/60 of the smallest
-        extent of the reach box (slices), 1/120 (voxels).
+        Slices: ``ΔZ`` and ``Δρ`` [mm]; voxels: the cell edge ``h`` [mm]. Default: 1/100 of the smallest
+        extent of the reach box (slices), 1/150 (voxels).
     dgamma : float
         Slices: polar angle step ``Δγ`` [rad].
     kinds : sequence of str
@@ -311,7 +311,7 @@ def volume_of(
 def _voxels(reach: Reach, box, h, progress) -> WorkspaceResult:
     lo, hi = box
     if h is None:
-        h = float(np.min(hi - lo)) / 120.0
+        h = float(np.min(hi - lo)) / 150.0
     # coarse cells of 4×4×4 fine cells, centred on the box and covering it
     fine_per = 4
     coarse = fine_per * h
@@ -363,7 +363,7 @@ def _ray_scan(reach: Reach, centre, z: Array, gamma: Array, rho: Array) -> tuple
 def _slices(reach: Reach, box, step, dgamma, refine, progress) -> WorkspaceResult:
     lo, hi = box
     if step is None:
-        step = float(np.min(hi - lo)) / 60.0
+        step = float(np.min(hi - lo)) / 100.0
     # rays leave the machine's Z axis, as in the paper, when it passes through the reach box
     if lo[0] < 0 < hi[0] and lo[1] < 0 < hi[1]:
         centre = (0.0, 0.0)
