@@ -618,7 +618,7 @@ class GridSpec:
         Restrict the work zero's x, y [mm]; default: the square the base joints span.
     """
 
-    spacing: float = 50.0
+    spacing: float = 100.0
     z_levels: tuple[float, ...] | None = None
     part_rotations: tuple[float, ...] = (0.0,)
     x_range: tuple[float, float] | None = None
@@ -867,6 +867,7 @@ def search(
     seed: int = 0,
     maxiter: int = 15,
     popsize: int = 8,
+    yaw_candidates: int = 20,
     progress: Callable[[int, int], None] | None = None,
 ) -> SearchResult:
     """Rank candidate placements and refine the best (module docstring).
@@ -875,8 +876,9 @@ def search(
     ----------
     yaw : {"fixed", "auto", "per-step"}
         ``fixed``: the candidates' own spindle yaw. ``auto`` (and ``per-step``, whose profile
-        :mod:`gcode_stiffness.placement_yaw` builds on the winner): each candidate is tried at the spindle
-        yaws of :func:`yaw_values` and the refinement searches ψ too (within ``±yaw_step``).
+        :mod:`gcode_stiffness.placement_yaw` builds on the winner): the candidates are ranked at their own
+        yaw, the best ``yaw_candidates`` of them are tried at every spindle yaw of :func:`yaw_values`, and the
+        refinement searches ψ too (within ``±yaw_step``).
     starts : int
         Refine the best ``starts`` candidates (0: no refinement).
     radius : float
@@ -898,10 +900,18 @@ def search(
     if searching_yaw:
         if not is_three_axis(toolpath):
             raise ValueError("--yaw auto/per-step needs a 3-axis program (A = B = 0 on every step)")
-        candidates = candidates.with_yaws(yaw_values(yaw_range, yaw_step))
     kw = {"objective": objective, "load": load, "model": model}
     stats = evaluate_candidates(toolpath, machine, candidates, progress=progress, **kw)
     evaluated = len(stats)
+    if searching_yaw:
+        # yaw costs a factor of len(yaws): spend it on the candidates that rank best at their own yaw
+        top = stats.order()[: max(1, int(yaw_candidates))]
+        yaws = yaw_values(yaw_range, yaw_step)
+        turned = stats.candidates.take(top).with_yaws(yaws)
+        keep = np.flatnonzero(np.tile(yaws, top.size) != 0)  # yaw 0 rows were just evaluated
+        extra = evaluate_candidates(toolpath, machine, turned.take(keep), **kw)
+        evaluated += len(extra)
+        stats = stats.concat(extra)
     order = stats.order()
     if starts > 0:
         # distinct starts: skip a candidate already inside an earlier start's box

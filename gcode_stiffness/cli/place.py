@@ -42,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     where = parser.add_mutually_exclusive_group(required=True)
     where.add_argument("--candidates", metavar="FILE", help="candidates: CSV x,y,z[,c][,yaw] or TOML [[candidate]]")
     where.add_argument("--grid", action="store_true", help="a grid over the reachable region for the program")
-    parser.add_argument("--grid-spacing", default="50", metavar="MM", help="grid spacing in x, y (and z) [mm] (50)")
+    parser.add_argument("--grid-spacing", default="100", metavar="MM", help="grid spacing in x, y (and z) [mm] (100)")
     parser.add_argument("--grid-z", metavar="Z1,Z2,..|MIN:MAX:STEP", help="work-zero heights [mm] (default: scan)")
     parser.add_argument("--grid-x", metavar="MIN:MAX", help="work-zero x range [mm]")
     parser.add_argument("--grid-y", metavar="MIN:MAX", help="work-zero y range [mm]")
@@ -62,6 +62,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--yaw", choices=("fixed", "auto", "per-step"), default="fixed", help="spindle yaw (fixed)")
     parser.add_argument("--yaw-range", default="90", metavar="DEG", help="spindle yaw range +- [deg] (90)")
     parser.add_argument("--yaw-step", default="15", metavar="DEG", help="spindle yaw grid step [deg] (15)")
+    parser.add_argument(
+        "--yaw-candidates", default="20", metavar="N", help="auto: try every yaw on the N best candidates (20)"
+    )
     parser.add_argument("--yaw-knot", default="100", metavar="MM", help="per-step: knot spacing [mm] (100)")
     parser.add_argument("--yaw-rate", default="0.5", metavar="DEG_PER_MM", help="per-step: largest yaw rate (0.5)")
     parser.add_argument("--yaw-output", metavar="FILE", help="per-step: the program copy with C words")
@@ -156,6 +159,7 @@ def run(args: argparse.Namespace) -> int:
     yaw_step = _number("--yaw-step", args.yaw_step, positive=True) * RAD_PER_DEG
     yaw_knot = _number("--yaw-knot", args.yaw_knot, positive=True)
     yaw_rate = _number("--yaw-rate", args.yaw_rate, positive=True) * RAD_PER_DEG
+    yaw_candidates = _integer("--yaw-candidates", args.yaw_candidates, 1)
     starts = _integer("--refine", args.refine)
     radius = _number("--refine-radius", args.refine_radius, positive=True) if args.refine_radius else None
     maxiter = _integer("--maxiter", args.maxiter, 1)
@@ -217,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
         radius=radius,
         seed=seed,
         maxiter=maxiter,
+        yaw_candidates=yaw_candidates,
     )
     profile = None
     if args.yaw == "per-step":
