@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 import os
 import re
 import tomllib
@@ -203,6 +204,27 @@ _PATH_LIKE = re.compile(
 )
 
 
+def _split_lines(fh, block_chars: int = 1 << 20) -> Iterator[str]:
+    """The lines of a text stream opened with universal newlines, read a block at a time.
+
+    Equal to iterating the stream and stripping each newline, but the splitting is one ``str.split`` per block.
+    """
+
+    def blocks():
+        rest = ""
+        while True:
+            data = fh.read(block_chars)
+            if not data:
+                if rest:
+                    yield [rest]
+                return
+            parts = (rest + data).split("\n")
+            rest = parts.pop()
+            yield parts
+
+    return itertools.chain.from_iterable(blocks())
+
+
 def _source_lines(source) -> tuple[str | None, Iterator[str], object]:
     """(display name, iterator of lines without newlines, closer).
 
@@ -219,9 +241,9 @@ def _source_lines(source) -> tuple[str | None, Iterator[str], object]:
         except (OSError, ValueError) as exc:
             why = exc.strerror if isinstance(exc, OSError) else str(exc)
             raise NCProgramError(path, 0, 0, "", f"cannot read the program: {why}") from None
-        return path, (ln.rstrip("\r\n") for ln in fh), fh
+        return path, _split_lines(fh), fh
     if isinstance(source, str):
-        return None, (ln.rstrip("\r\n") for ln in io.StringIO(source, newline=None)), None
+        return None, _split_lines(io.StringIO(source, newline=None)), None
     raise TypeError("source must be a path or the program text")
 
 

@@ -113,3 +113,14 @@ def test_strict_tokenizer_on_arbitrary_lines(text):
         return
     assert blk.line == 3 and blk.text == text
     assert all(w.letter.isupper() and math.isfinite(w.value) for w in blk.words)
+
+
+@FUZZ
+@given(st.text(alphabet="ab\r\n \u2028\x0c", max_size=60), st.integers(1, 7))
+def test_block_line_splitting_equals_file_iteration(text, block):
+    import io
+
+    from gcode_stiffness.ncprogram import _split_lines
+
+    expected = [line.rstrip("\r\n") for line in io.StringIO(text, newline=None)]
+    assert list(_split_lines(io.StringIO(text, newline=None), block)) == expected
