@@ -68,7 +68,7 @@ from numpy.typing import NDArray
 from gcode_stiffness.evaluate import Evaluation
 from gcode_stiffness.frames import rotation_matrix
 from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
-from gcode_stiffness.machine.kinematics import inverse_kinematics, solve_batched, strut_jacobian
+from gcode_stiffness.machine.kinematics import StrutState, inverse_kinematics, solve_batched, strut_jacobian
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.output._common import (
     BLUE_GREY_RED,
@@ -111,8 +111,12 @@ class RerunWritten:
     viewer_started: bool
 
 
-def strut_forces_per_unit_load(machine: MachineSpec, evaluation: Evaluation) -> NDArray[np.float64]:
+def strut_forces_per_unit_load(
+    machine: MachineSpec, evaluation: Evaluation, state: StrutState | None = None
+) -> NDArray[np.float64]:
     """Axial strut force for a 1 N load along the load direction at the tool tip (module Notes).
+
+    ``state`` is the inverse kinematics of ``evaluation.poses`` when already computed.
 
     Returns
     -------
@@ -123,7 +127,7 @@ def strut_forces_per_unit_load(machine: MachineSpec, evaluation: Evaluation) -> 
     n = poses.shape[0]
     if n == 0:
         return np.zeros((0, 6))
-    jac = strut_jacobian(machine, poses)
+    jac = strut_jacobian(machine, poses, state)
     d = evaluation.load_dirs
     axis = rotation_matrix(poses[:, 3], poses[:, 4], poses[:, 5]) @ np.asarray(machine.spindle_axis, dtype=float)
     tool_length = np.asarray(evaluation.toolpath.tool_length, dtype=float).reshape(n)
@@ -141,6 +145,21 @@ def _quaternions_xyzw(rot: NDArray[np.float64]) -> NDArray[np.float64]:
     if ok.any():
         q[ok] = Rotation.from_matrix(rot[ok]).as_quat()  # scalar-last (x, y, z, w), rerun's order
     return q
+
+
+def _two_point_strips(segments: NDArray[np.float64]):
+    """Segments (M, 2, 3) as rerun's LineStrip3D arrow array, built in one go.
+
+    rerun's own conversion walks the strips in Python (about 1 µs each); a 100,000-step program has 700,000.
+    """
+    import pyarrow as pa
+    from rerun.components import LineStrip3DBatch
+    from rerun.encodings import Vec3DBatch
+
+    m = segments.shape[0]
+    inner = Vec3DBatch(np.ascontiguousarray(segments, dtype=np.float32).reshape(-1, 3)).as_arrow_array()
+    offsets = pa.array(np.arange(0, 2 * m + 1, 2, dtype=np.int32))
+    return pa.ListArray.from_arrays(offsets, inner, type=LineStrip3DBatch._ARROW_DATATYPE)
 
 
 def _blueprint():
@@ -209,7 +228,9 @@ def _log_recording(rec, evaluation: Evaluation, machine: MachineSpec, strut_colo
     if n > 1:
         segments = np.stack([xyz[:-1], xyz[1:]], axis=1)
         colours = colormap(k_um[1:], lo, hi)  # a segment belongs to the step it ends at
-        rec.log("/machine/toolpath", rr.LineStrips3D(segments, radii=1.5, colors=colours), static=True)
+        rec.log(
+            "/machine/toolpath", rr.LineStrips3D(_two_point_strips(segments), radii=1.5, colors=colours), static=True
+        )
 
     st = inverse_kinematics(machine, evaluation.poses)
     rec.send_columns(
@@ -218,7 +239,7 @@ def _log_recording(rec, evaluation: Evaluation, machine: MachineSpec, strut_colo
         rr.Transform3D.columns(translation=st.platform_origin_in_machine, quaternion=_quaternions_xyzw(st.rotation)),
     )
 
-    forces = strut_forces_per_unit_load(machine, evaluation)
+    forces = strut_forces_per_unit_load(machine, evaluation, st)
     if strut_colour == "load":
         fmax = float(np.nanmax(np.abs(forces))) if np.isfinite(forces).any() else 1.0
         strut_rgba = colormap(forces, -fmax, fmax, BLUE_GREY_RED)
@@ -235,7 +256,7 @@ def _log_recording(rec, evaluation: Evaluation, machine: MachineSpec, strut_colo
             [rr.TimeColumn(STEP_TIMELINE, sequence=steps[a:b]), rr.TimeColumn(TIME_TIMELINE, duration=t[a:b])],
             [
                 *rr.LineStrips3D.columns(
-                    strips=strips[a:b].reshape(-1, 2, 3), colors=strut_rgba[a:b].reshape(-1, 4)
+                    strips=_two_point_strips(strips[a:b].reshape(-1, 2, 3)), colors=strut_rgba[a:b].reshape(-1, 4)
                 ).partition([6] * m),
             ],
         )
