@@ -165,6 +165,9 @@ def test_to_columns_contract(masory):
     np.testing.assert_allclose(cols["theta_base_max_deg"], np.degrees(res.values["theta_base"].max(axis=1)))
     np.testing.assert_allclose(cols["min_strut_distance_mm"], res.values["strut_distance"].min(axis=1))
     assert cols["reachable"].dtype == bool
+    masks = res.masks
+    assert set(masks) == set(CONSTRAINT_KINDS)
+    np.testing.assert_array_equal(np.all([masks[k] for k in CONSTRAINT_KINDS], axis=0), res.reachable)
 
 
 def test_kinds_subset_ignores_the_rest(masory):
