@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import textwrap
 from dataclasses import dataclass
 
@@ -57,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("program", metavar="PROGRAM", help="NC program file")
+    parser.add_argument("program", metavar="PROGRAM", nargs="+", help="NC program file(s)")
     parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")
     parser.add_argument(
         "--offset",
@@ -80,11 +81,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--html", metavar="FILE", help="write a self-contained HTML report")
     parser.add_argument("--rerun", metavar="FILE.rrd", help="write a rerun recording")
     parser.add_argument("--spawn", action="store_true", help="open the rerun viewer on the recording")
+    parser.add_argument(
+        "--workers", type=int, metavar="N", help="analyse several programs in N local processes (default: all cores)"
+    )
+    parser.add_argument(
+        "--dask", metavar="ADDRESS", help="analyse the programs on a dask.distributed scheduler (tcp://host:8786)"
+    )
     parser.set_defaults(run=run)
 
 
 def _inputs(args: argparse.Namespace) -> list[str]:
-    return [p for p in (args.program, args.machine, args.tools, args.offsets) if p]
+    return [p for p in (*args.program, args.machine, args.tools, args.offsets) if p]
 
 
 @dataclass(frozen=True)
@@ -213,6 +220,9 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"--{option}", f"refusing to overwrite an input file: {target}")
     machine = load_machine(args.machine)
     options = reader_options(machine, offsets_file=args.offsets, tools_file=args.tools)
+    if len(args.program) > 1 or args.workers is not None or args.dask:
+        return _run_many(args, machine, options, placement, load, force, step, chord_tol)
+    args.program = args.program[0]
     settings = dict(
         placement=placement, load=load, model=args.model, force_N=force, step_mm=step, chord_tol_mm=chord_tol,
         all_pairs=args.all_pairs,
@@ -242,6 +252,42 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(summary_text(report), end="")
     return 0 if report.summary.reachable else 1
+
+
+def _run_many(args, machine, options, placement, load, force, step, chord_tol) -> int:
+    """Several programs: one task each, serially, in a process pool or on Dask; summaries in program order."""
+    from gcode_stiffness.parallel import analyse_task, make_tasks, run_tasks
+
+    for option in ("csv", "parquet", "html", "rerun"):
+        if getattr(args, option):
+            raise UsageError(f"--{option}", "per-step outputs need a single program (use --json for several)")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError("--workers", f"must be at least 1, got {args.workers}")
+    tasks = make_tasks(
+        args.program, machine, options, placement=placement, load=load, model=args.model, force_N=force,
+        step_mm=step, chord_tol_mm=chord_tol, all_pairs=args.all_pairs,
+    )  # fmt: skip
+    results = run_tasks(analyse_task, tasks, workers=args.workers, dask_address=args.dask)
+    reports, texts = [], []
+    for r in results:
+        if r.error is not None:
+            reports.append({"program": r.name, "error": r.error})
+            texts.append(f"program:   {r.name}\nerror:     {r.error}\n")
+            sys.stderr.write(f"{r.error}\n")
+            continue
+        report = Report(r.name, r.moves, machine.name, args.model, load, force, r.placement, r.summary)
+        reports.append(summary_dict(report))
+        texts.append(summary_text(report))
+    if args.json:
+        text = json.dumps(reports, indent=2) + "\n"
+        write_atomic(args.json, lambda h: h.write(text))
+    if args.format == "json":
+        print(json.dumps(reports, indent=2))
+    else:
+        print("\n".join(texts), end="")
+    if any(r.error is not None for r in results):
+        return 2
+    return 0 if all(r.summary.reachable for r in results) else 1
 
 
 def _stream(args: argparse.Namespace, machine, options, settings: dict) -> Report:

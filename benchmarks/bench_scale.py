@@ -1,0 +1,83 @@
+"""Scale-out: speed-up over serial for 200 programs, on this machine's cores and on a Dask LocalCluster (issue 11).
+
+Each program is the sample case study with its own placement offset baked in as a G54 (so all 200 differ). The
+serial run is measured in the same run; results of every mode are checked identical to it. Scaling efficiency is
+speed-up / workers.
+
+    .venv/bin/python benchmarks/bench_scale.py [--programs 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from gcode_stiffness.evaluate import Placement  # noqa: E402
+from gcode_stiffness.machine.spec import load_machine  # noqa: E402
+from gcode_stiffness.parallel import analyse_task, make_tasks, run_tasks  # noqa: E402
+from gcode_stiffness.pipeline import reader_options  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--programs", type=int, default=200)
+    args = parser.parse_args()
+    machine = load_machine(REPO / "samples" / "machines" / "ingersoll-nist.toml")
+    base = (REPO / "samples" / "case-study" / "planar-path.nc").read_text()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-scale-"))
+    paths = []
+    for i in range(args.programs):
+        p = tmp / f"p{i:03d}.nc"
+        # a different shift per program: the path moves around the work plane
+        p.write_text(
+            base.replace(
+                "G21 G90 G17 G94", f"G21 G90 G17 G94\nG10 L2 P1 X{(i % 9) * 20 - 80} Y{(i // 9 % 9) * 20 - 80} Z0"
+            )
+        )
+        paths.append(p)
+    tasks = make_tasks(paths, machine, reader_options(machine), placement=Placement(0, 0, 700))
+    cpus = os.cpu_count() or 1
+    print(f"{len(tasks)} programs, {cpus} CPUs")
+    t0 = time.perf_counter()
+    serial = run_tasks(analyse_task, tasks, workers=1)
+    t_serial = time.perf_counter() - t0
+    print(f"serial:          {t_serial:6.1f} s")
+    rows = []
+    for workers in sorted({2, cpus}):
+        t0 = time.perf_counter()
+        pooled = run_tasks(analyse_task, tasks, workers=workers)
+        dt = time.perf_counter() - t0
+        same = repr(pooled) == repr(serial)
+        rows.append(("pool", workers, dt, same))
+        print(f"pool x{workers}:         {dt:6.1f} s  speed-up {t_serial / dt:4.2f}  efficiency "
+              f"{t_serial / dt / workers:4.0%}  identical: {same}")  # fmt: skip
+    try:
+        from distributed import LocalCluster
+
+        with LocalCluster(n_workers=cpus, threads_per_worker=1, dashboard_address=None, host="127.0.0.1") as cluster:
+            t0 = time.perf_counter()
+            on_dask = run_tasks(analyse_task, tasks, dask_address=cluster.scheduler_address)
+            dt = time.perf_counter() - t0
+        same = repr(on_dask) == repr(serial)
+        rows.append(("dask", cpus, dt, same))
+        print(f"dask x{cpus}:         {dt:6.1f} s  speed-up {t_serial / dt:4.2f}  efficiency "
+              f"{t_serial / dt / cpus:4.0%}  identical: {same}")  # fmt: skip
+    except ImportError:
+        print("dask: not installed (pip install 'gcode-stiffness[dask]')")
+    for p in paths:
+        p.unlink()
+    tmp.rmdir()
+    best = min(rows, key=lambda r: r[2])
+    print(f"headline: {len(tasks)} programs, best {best[0]} x{best[1]}: speed-up {t_serial / best[2]:.2f} over serial, "
+          f"efficiency {t_serial / best[2] / best[1]:.0%}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""Scale-out (issue 11): a process pool and a Dask LocalCluster give bit-for-bit the serial results, in order."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gcode_stiffness.cli import main
+from gcode_stiffness.evaluate import Placement
+from gcode_stiffness.parallel import analyse_task, make_tasks, run_tasks
+from gcode_stiffness.pipeline import reader_options
+from tests.conftest import MACHINES, SAMPLES
+
+CASE = SAMPLES / "case-study" / "planar-path.nc"
+
+
+@pytest.fixture(scope="module")
+def programs(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("programs")
+    paths = []
+    for i in range(5):
+        p = folder / f"p{i}.nc"
+        p.write_text(
+            f"G21 G90\nG0 X{-20 * i} Y0 Z0\nG1 X{40 + 10 * i} F800\nG2 X{40 + 10 * i} Y{30 + i} R{20 + i}\n"
+            f"G1 X0 Y{1500 if i == 3 else 10}\n"
+        )
+        paths.append(p)
+    bad = folder / "bad.nc"
+    bad.write_text("G21 G90\nG1 X10 F100\nG2 X20 Y5\n")
+    paths.insert(2, bad)
+    return [CASE, *paths]
+
+
+def _tasks(ingersoll, programs):
+    return make_tasks(programs, ingersoll, reader_options(ingersoll), placement=Placement(0, 0, 700))
+
+
+def test_process_pool_equals_serial_bit_for_bit(ingersoll, programs):
+    tasks = _tasks(ingersoll, programs)
+    serial = run_tasks(analyse_task, tasks, workers=1)
+    pooled = run_tasks(analyse_task, tasks, workers=2)
+    assert [r.name for r in pooled] == [str(p) for p in programs]
+    assert repr(pooled) == repr(serial)  # repr is the shortest round-trip form: every float identical, NaN too
+    assert serial[3].error is not None and serial[3].error.startswith(f"{programs[3]}:3:")
+    assert serial[0].summary is not None and serial[5].summary.unreachable_steps > 0  # p3 leaves the workspace
+
+
+def test_dask_local_cluster_equals_serial(ingersoll, programs):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is the optional [dask] extra")
+    tasks = _tasks(ingersoll, programs)
+    serial = run_tasks(analyse_task, tasks, workers=1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  host="127.0.0.1") as cluster:  # fmt: skip
+        on_dask = run_tasks(analyse_task, tasks, dask_address=cluster.scheduler_address)
+    assert repr(on_dask) == repr(serial)
+
+
+def test_tasks_carry_data_not_paths(ingersoll, programs, tmp_path):
+    """A worker must not need the client's files: the task runs after the files are gone."""
+    import shutil
+
+    copies = []
+    for p in programs[:2]:
+        q = tmp_path / p.name
+        shutil.copy(p, q)
+        copies.append(q)
+    tasks = _tasks(ingersoll, copies)
+    expected = run_tasks(analyse_task, tasks, workers=1)
+    for q in copies:
+        q.unlink()
+    assert repr(run_tasks(analyse_task, tasks, workers=1)) == repr(expected)
+
+
+def test_analyse_several_programs_cli(capsys, programs):
+    code = main(["analyse", *map(str, programs), "--machine", str(MACHINES / "ingersoll-nist.toml"),
+                 "--offset", "0,0,700", "--workers", "2", "--format", "json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert code == 2  # one program cannot be read; the others are still reported
+    rows = json.loads(out)
+    assert [r["program"] for r in rows] == [str(p) for p in programs]
+    assert "error" in rows[3] and rows[0]["reachable"] is True
+    assert err.count("\n") == 1 and err.startswith(f"{programs[3]}:3:")
