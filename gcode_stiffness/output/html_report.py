@@ -72,6 +72,8 @@ MAX_COMMENTS = 2000
 #: :data:`MAX_SERIES_POINTS`).
 MAX_3D_POINTS = 50_000
 MAX_SERIES_POINTS = 2_000_000
+#: The 3D path's colour scale spans these percentiles of the cutting steps' stiffness.
+COLOUR_PERCENTILES = (0.5, 99.5)
 
 _PLOT_CONFIG = {"displaylogo": False, "responsive": True, "showLink": False, "showSendToCloud": False}
 
@@ -377,7 +379,7 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
             trace["customdata"] = custom
             trace["hovertemplate"] = "%{y:.3f} N/µm (NC line %{customdata[0]}, t %{customdata[1]:.2f} s)"
         data.append(trace)
-    note = f" (every {st}th step)" if st > 1 else ""
+    note = f" (one step in {st})" if st > 1 else ""
     html_parts = [
         "<h2>Stiffness along the path</h2>",
         f'<p class="note">Per step{note}; drag to zoom, double-click to reset. Gaps: no stiffness '
@@ -399,7 +401,10 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
     colour = finite_or_nan(evaluation.k_load[::s3] * k)
     cut3 = np.asarray(tp.cutting)[::s3]
     finite = colour[np.isfinite(colour) & cut3]
-    cmin, cmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
+    # a robust colour scale: a short plunge along Z (two to three times stiffer) must not flatten the contour
+    cmin, cmax = (float(v) for v in np.percentile(finite, COLOUR_PERCENTILES)) if finite.size else (0.0, 1.0)
+    if not cmax > cmin:
+        cmax = cmin + 1e-9
     lines3 = tp.line[::s3]
     cut_xyz = np.where(cut3[:, None], xyz, np.nan)
     # a rapid's trace keeps the cutting step before it, so the rapid line starts where the cut ended; only
@@ -457,10 +462,12 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
                 "marker": {"color": "#d62728", "size": 2},
             }
         )
-    note3 = f" (every {s3}th step)" if s3 > 1 else ""
+    note3 = f" (one step in {s3})" if s3 > 1 else ""
     html_parts += [
         "<h2>Tool path, coloured by stiffness along the load</h2>",
-        f'<p class="note">Controlled point in the machine frame [mm]{note3}; unreachable steps in red '
+        f'<p class="note">Controlled point in the machine frame [mm]{note3}; colour scale from the '
+        f"{COLOUR_PERCENTILES[0]:g}th to the {COLOUR_PERCENTILES[1]:g}th percentile of the cutting steps; "
+        "unreachable steps in red "
         "(with no stiffness, they take the lowest colour of the scale); rapids in grey.</p>",
         figs.add(
             "path3d",

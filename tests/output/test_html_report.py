@@ -173,9 +173,11 @@ def test_3d_path_is_coloured_by_stiffness(reachable_page, reachable_run):
     assert np.isnan(x[~tp.cutting]).all()
     colour = decode(cut["line"]["color"])
     np.testing.assert_allclose(colour[tp.cutting], ev.k_load[tp.cutting] / 1000.0, rtol=1e-6)
-    k_cut = ev.k_load[tp.cutting] / 1000.0
-    assert cut["line"]["cmin"] == pytest.approx(k_cut.min(), rel=1e-6)
-    assert cut["line"]["cmax"] == pytest.approx(k_cut.max(), rel=1e-6)
+    k_cut = (ev.k_load[tp.cutting] / 1000.0).astype(np.float32)
+    lo, hi = np.percentile(k_cut, [0.5, 99.5])  # a robust colour scale over the cutting steps
+    assert cut["line"]["cmin"] == pytest.approx(lo, rel=1e-6)
+    assert cut["line"]["cmax"] == pytest.approx(hi, rel=1e-6)
+    assert k_cut.min() <= lo < hi <= k_cut.max()
 
 
 def test_verdict_and_facts_of_a_reachable_program(reachable_page, reachable_run, machine):
