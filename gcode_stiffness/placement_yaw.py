@@ -22,10 +22,11 @@ The first move starts from the program's initial C (0).
 Search
 ------
 The stiffness along the load and the margin are evaluated once, batched, at every step for a grid of constant
-yaws (``table_step``, default 2.5°) — ``J × N`` poses. The optimiser (seeded differential evolution over the
-knot values, the constant profile ``ψ₀`` in the first population) works on that table, linearly interpolated
-in ``ψ``, with the margin constraint tightened by ``safety`` to cover the interpolation error. The profile it
-returns is then evaluated exactly; it is kept only if it is feasible and scores at least as well as the
+yaws (``table_step``, default 2.5°) — ``J × N`` poses. The optimiser works on that table, linearly interpolated
+in ``ψ``, with the margin constraint tightened by ``safety`` to cover the interpolation error: coordinate sweeps
+from the constant profile ``ψ₀`` (each knot in turn takes its best table yaw, batched over the yaws), then a
+seeded differential evolution over the knot values started around the sweeps' result. The profile it
+returns is then evaluated exactly; it is kept only if it is feasible and scores better than the
 constant yaw, otherwise the constant yaw is kept (and said so).
 
 Writing
@@ -178,6 +179,7 @@ def optimise_yaw_profile(
     seed: int = 0,
     maxiter: int = 60,
     popsize: int = 6,
+    sweeps: int = 4,
 ) -> YawProfile:
     """Find a smooth per-step yaw profile for one placement (module docstring).
 
@@ -195,6 +197,8 @@ def optimise_yaw_profile(
         Yaw spacing of the lookup table [rad].
     safety : float
         Margin added to the objective's margin while optimising on the table (unit-free).
+    sweeps : int
+        Coordinate sweeps over the knots before the differential evolution.
 
     Raises
     ------
@@ -253,13 +257,31 @@ def optimise_yaw_profile(
         return val
 
     x0 = np.full(kk, psi0)
+    # coordinate sweeps on the table: each knot in turn takes its best table yaw, the others held (batched
+    # over the J yaws); then a seeded differential evolution around the result
+    cd = x0.copy()
+    best = float(f(cd[:, None])[0])
+    for _ in range(sweeps):
+        moved = False
+        for j in range(kk):
+            trial = np.repeat(cd[None, :], thetas.size, axis=0)
+            trial[:, j] = thetas
+            vals = f(trial.T)
+            i = int(np.argmin(vals))
+            if vals[i] < best - 1e-9 * abs(best):
+                best, cd, moved = float(vals[i]), trial[i].copy(), True
+        if not moved:
+            break
+    rng = np.random.default_rng([int(seed), 7])
+    size = max(5, int(popsize) * kk)
+    init = np.clip(cd[None, :] + rng.normal(0.0, 2.0 * table_step, (size, kk)), lo, hi)
+    init[0] = cd
     res = differential_evolution(
         f,
         [(lo, hi)] * kk,
-        x0=x0,
-        seed=np.random.default_rng([int(seed), 7]),
+        init=init,
+        seed=rng,
         maxiter=int(maxiter),
-        popsize=int(popsize),
         polish=False,
         vectorized=True,
         updating="deferred",
@@ -273,7 +295,9 @@ def optimise_yaw_profile(
     const_yaw = steps_from_knots(x0[None, :], knot_s, toolpath, moves)
     constant = evaluate_candidates(toolpath, machine, base, step_yaw=const_yaw[1][0], **kw)
     zero = evaluate_candidates(toolpath, machine, base, **kw)
-    better = bool(exact.feasible[0]) and (not constant.feasible[0] or exact.score[0] >= constant.score[0])
+    # strictly better, so a tie (e.g. max-min when the weakest step's yaw is already optimal) keeps the constant
+    gain = exact.score[0] - constant.score[0]
+    better = bool(exact.feasible[0]) and (not constant.feasible[0] or gain > 1e-9 * abs(constant.score[0]))
     if not better:
         knots = x0
         move_yaw, step_yaw = const_yaw

@@ -301,12 +301,12 @@ def test_per_step_profile_is_smooth_feasible_and_written_faithfully(ingersoll, c
     reads back with the same positions and, at every step, the evaluated yaw."""
     tp, moves = coarse_run.toolpath, coarse_run.moves
     start = pl.Candidates.of([[-150, 100, 1200]])
-    objective = pl.Objective("max-min")
+    objective = pl.Objective("min-std")
     rate = math.radians(0.5)
     prof = py.optimise_yaw_profile(tp, moves, ingersoll, start, objective=objective, knot_mm=80, max_rate=rate,
                                    yaw_range=math.radians(45), seed=3, maxiter=30)  # fmt: skip
-    assert prof.stats.feasible[0]
-    assert prof.stats.score[0] >= prof.constant.score[0]
+    assert prof.stats.feasible[0] and prof.kept
+    assert prof.stats.k_std[0] < 0.9 * prof.constant.k_std[0]  # a varying yaw evens the stiffness out
     assert np.all(np.abs(prof.knot_yaw) <= math.radians(45) + 1e-12)
     assert np.all(np.abs(np.diff(prof.knot_yaw)) <= rate * (prof.knot_s[1] - prof.knot_s[0]) + 1e-9)
     same = py.optimise_yaw_profile(tp, moves, ingersoll, start, objective=objective, knot_mm=80, max_rate=rate,
