@@ -42,6 +42,7 @@ RADIUS_TOL = {1.0: 0.00127, 25.4: 0.00005 * 25.4}
 PECK_RAPID_DELTA = 0.254
 ROW = 28  # numbers per row in the flat buffer
 BATCH_LINES = 8192  # lines read (and fast-tokenized) at a time
+STREAK_ROWS = 16384  # hot rows collected before they are turned into full rows
 MAX_CALL_DEPTH = 200
 MAX_TURNS = 10_000
 
@@ -217,7 +218,8 @@ class Interpreter:
                 self.fast_batch = None
         self._blk: list = []
         self._blk_base = 0
-        self._hot_ofs = None
+        self._sbuf = array("d")
+        self._ss: tuple = ()
         self._src = iter(())
         self._eof = False
         self._line = 0
@@ -255,13 +257,15 @@ class Interpreter:
     def run(self, lines, chunk_moves: int):
         """Interpret ``lines`` (an iterable of str), yielding MoveTables of at most ``chunk_moves`` rows.
 
-        The loop below inlines :meth:`_hot` for blocks of the batch tokenizer and keeps the position in locals
-        while consecutive blocks take that path (``live``); before any other block the locals are written back,
-        and read again after it. :meth:`_hot` is the same computation for blocks from the per-line tokenizers,
-        and the corpus test checks that both tokenizers give identical tables.
+        The loop below inlines :meth:`_hot` for blocks of the batch tokenizer: while consecutive blocks take
+        that path (``live``) the program position stays in locals and each block appends six numbers to the
+        streak buffer (:meth:`_materialize` turns them into full rows, vectorised). Before any other block the
+        locals are written back, and read again after it. :meth:`_hot` does the same for blocks from the
+        per-line tokenizers; the corpus test checks that both tokenizers give identical tables.
         """
         self._src = iter(lines)
         limit = chunk_moves * ROW
+        slimit = 6 * min(chunk_moves, STREAK_ROWS)
         i = 0
         yielded = False
         maxb = self.max_blocks
@@ -271,18 +275,16 @@ class Interpreter:
         blk = self._blk
         base = self._blk_base
         nblk = 0
-        sqrt = math.sqrt
+        sbuf = self._sbuf
+        sext = sbuf.extend
         live = False
+        moved = False
         # locals of the hot path (valid while live)
-        p0 = p1 = p2 = m0 = m1 = m2 = 0.0
-        p = m = [0.0] * 6
-        feed = rapid = u = 0.0
+        p0 = p1 = p2 = 0.0
+        feed = u = 0.0
         motion_mode = 0
         incremental = False
-        ox = oy = oz = g0 = g1 = g2 = 0.0
-        ra = rb = rc = plane = tool = tlen = spindle = 0.0
-        tx = ty = tz = 0.0
-        extend = self.buf.extend
+        ox = oy = oz = tx = ty = tz = 0.0
         try:
             while True:
                 if i >= nlines:
@@ -323,27 +325,18 @@ class Interpreter:
                             break
                     if plain:
                         if not live and self.seen_content and not self.inverse_time:
-                            # load the hot-path locals from the state
-                            p = self.p
-                            m = self.m
-                            p0, p1, p2 = p[0], p[1], p[2]
-                            m0, m1, m2 = m[0], m[1], m[2]
+                            if not sbuf:
+                                self._capture()
+                            ss = self._ss
+                            pp = self.p
+                            p0, p1, p2 = pp[0], pp[1], pp[2]
+                            ox, oy, oz, tx, ty, tz = ss[6:12]
                             feed = self.feed
-                            rapid = self.rapid
                             u = self.units
                             motion_mode = self.motion
                             incremental = self.incremental
-                            o = self._ofs()
-                            t = self.tvec
-                            g = self.g540
-                            ox, oy, oz = o[0], o[1], o[2]
-                            tx, ty, tz = t[0], t[1], t[2]
-                            g0, g1, g2 = g[0], g[1], g[2]
-                            ra, rb, rc = m[3] - g[3], m[4] - g[4], m[5] - g[5]
-                            plane = float(self.plane)
-                            tool, tlen, spindle = float(self.tool), self.tlen, self.spindle
-                            extend = self.buf.extend
                             live = True
+                            moved = False
                         if live:
                             if gv is None:
                                 code = motion_mode
@@ -353,69 +346,44 @@ class Interpreter:
                                 code = 0
                             else:
                                 code = -1
-                            if (code == 10 or code == 0) and not (x is None and y is None and z is None):
+                            if (
+                                (code == 10 or code == 0)
+                                and not (x is None and y is None and z is None)
+                                and (x is None or -1e15 < x < 1e15)
+                                and (y is None or -1e15 < y < 1e15)
+                                and (z is None or -1e15 < z < 1e15)
+                            ):
                                 nfeed = feed if f is None else (f * u if 0.0 <= f < 1e15 else -1.0)
                                 if nfeed >= 0.0 and not (code == 10 and nfeed == 0.0):
                                     if incremental:
-                                        ex = p0 + x * u if x is not None else p0
-                                        ey = p1 + y * u if y is not None else p1
-                                        ez = p2 + z * u if z is not None else p2
+                                        if x is not None:
+                                            p0 = p0 + x * u
+                                        if y is not None:
+                                            p1 = p1 + y * u
+                                        if z is not None:
+                                            p2 = p2 + z * u
                                     else:
-                                        ex = x * u if x is not None else p0
-                                        ey = y * u if y is not None else p1
-                                        ez = z * u if z is not None else p2
-                                    dx, dy, dz = ex - p0, ey - p1, ez - p2
-                                    dist = sqrt(dx * dx + dy * dy + dz * dz)
-                                    if dist < 1e15:
-                                        mx, my, mz = ex + ox + tx, ey + oy + ty, ez + oz + tz
-                                        if code == 0:
-                                            cut, rowfeed, duration = 0.0, NAN, dist / rapid * 60.0
-                                        else:
-                                            cut, rowfeed, duration = 1.0, nfeed, dist / nfeed * 60.0
-                                        extend(
-                                            (
-                                                i + 1.0,
-                                                cut,
-                                                cut,
-                                                m0 - g0,
-                                                m1 - g1,
-                                                m2 - g2,
-                                                ra,
-                                                rb,
-                                                rc,
-                                                mx - g0,
-                                                my - g1,
-                                                mz - g2,
-                                                ra,
-                                                rb,
-                                                rc,
-                                                0.0,
-                                                NAN,
-                                                NAN,
-                                                NAN,
-                                                plane,
-                                                0.0,
-                                                0.0,
-                                                NAN,
-                                                rowfeed,
-                                                duration,
-                                                tool,
-                                                tlen,
-                                                spindle,
-                                            )
-                                        )
-                                        p0, p1, p2, m0, m1, m2 = ex, ey, ez, mx, my, mz
-                                        feed = nfeed
-                                        motion_mode = code
-                                        done = True
+                                        if x is not None:
+                                            p0 = x * u
+                                        if y is not None:
+                                            p1 = y * u
+                                        if z is not None:
+                                            p2 = z * u
+                                    sext((i + 1.0, 0.0 if code == 0 else 1.0, p0, p1, p2, nfeed))
+                                    feed = nfeed
+                                    motion_mode = code
+                                    moved = True
+                                    done = True
                 if done:
                     i += 1
+                    if len(sbuf) >= slimit:
+                        self._write_back(p0, p1, p2, ox, oy, oz, tx, ty, tz, feed, motion_mode)
+                        live = False
+                        self._materialize()
                 else:
                     if live:
-                        self.p = [p0, p1, p2, p[3], p[4], p[5]]
-                        self.m = [m0, m1, m2, m[3], m[4], m[5]]
-                        self.feed = feed
-                        self.motion = motion_mode
+                        if moved:
+                            self._write_back(p0, p1, p2, ox, oy, oz, tx, ty, tz, feed, motion_mode)
                         live = False
                     self.executed = executed
                     i = self._exec_line(i, lines[i])
@@ -426,14 +394,12 @@ class Interpreter:
                     nblk = len(blk)
                 if len(self.buf) >= limit:
                     yield from self._flush_full(chunk_moves)
-                    extend = self.buf.extend
                     yielded = True
         except _End:
             pass
         else:
-            if live:
-                self.p = [p0, p1, p2, p[3], p[4], p[5]]
-                self.m = [m0, m1, m2, m[3], m[4], m[5]]
+            if live and moved:
+                self._write_back(p0, p1, p2, ox, oy, oz, tx, ty, tz, feed, motion_mode)
             if self.loops:
                 kind, label, start, _ = self.loops[-1]
                 self._line, self._text = start + 1, self.lines[start]
@@ -452,6 +418,74 @@ class Interpreter:
         if len(self.buf) or not yielded:
             yield self._flush()
 
+    def _write_back(self, p0, p1, p2, ox, oy, oz, tx, ty, tz, feed, motion) -> None:
+        """Store the hot loop's position (program frame) and the machine pose it implies."""
+        p, m = self.p, self.m
+        self.p = [p0, p1, p2, p[3], p[4], p[5]]
+        self.m = [p0 + ox + tx, p1 + oy + ty, p2 + oz + tz, m[3], m[4], m[5]]
+        self.feed = feed
+        self.motion = motion
+
+    def _capture(self) -> None:
+        """Snapshot the state a streak of hot rows is computed with (constant while the streak lasts)."""
+        m, p, g = self.m, self.p, self.g540
+        o = self._ofs()
+        t = self.tvec
+        self._ss = (
+            m[0], m[1], m[2], p[0], p[1], p[2], o[0], o[1], o[2], t[0], t[1], t[2],
+            g[0], g[1], g[2], m[3] - g[3], m[4] - g[4], m[5] - g[5],
+            float(self.plane), float(self.tool), self.tlen, self.spindle, self.rapid,
+        )  # fmt: skip
+
+    def _materialize(self) -> None:
+        """Turn the streak of hot rows (line, 0|1, program x, y, z, feed) into full rows, vectorised.
+
+        Every number is computed with the same operations in the same order as the scalar general path
+        (IEEE arithmetic is the same in numpy), so a row does not depend on which path made it.
+        """
+        sbuf = self._sbuf
+        n = len(sbuf) // 6
+        if n == 0:
+            return
+        (m0, m1, m2, p0, p1, p2, ox, oy, oz, tx, ty, tz, g0, g1, g2, ra, rb, rc, plane, tool, tlen, spindle, rapid) = (
+            self._ss
+        )
+        h = np.frombuffer(sbuf, dtype=np.float64).reshape(n, 6).copy()  # a copy: sbuf is cleared below
+        pe = h[:, 2:5]
+        ps = np.empty_like(pe)
+        ps[0] = (p0, p1, p2)
+        ps[1:] = pe[:-1]
+        d = pe - ps
+        dist = np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+        is_feed = h[:, 1] != 0.0
+        feed = h[:, 5]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            duration = np.where(is_feed, dist / feed * 60.0, dist / rapid * 60.0)
+        rows = np.empty((n, ROW))
+        rows[:, 0] = h[:, 0]
+        rows[:, 1] = h[:, 1]
+        rows[:, 2] = h[:, 1]
+        end = rows[:, 9:12]
+        end[:, 0] = pe[:, 0] + ox + tx - g0
+        end[:, 1] = pe[:, 1] + oy + ty - g1
+        end[:, 2] = pe[:, 2] + oz + tz - g2
+        rows[0, 3:6] = (m0 - g0, m1 - g1, m2 - g2)
+        rows[1:, 3:6] = end[:-1]
+        rows[:, 6:9] = (ra, rb, rc)
+        rows[:, 12:15] = (ra, rb, rc)
+        rows[:, 15] = 0.0
+        rows[:, 16:19] = NAN
+        rows[:, 19] = plane
+        rows[:, 20:22] = 0.0
+        rows[:, 22] = NAN
+        rows[:, 23] = np.where(is_feed, feed, NAN)
+        rows[:, 24] = duration
+        rows[:, 25] = tool
+        rows[:, 26] = tlen
+        rows[:, 27] = spindle
+        del sbuf[:]
+        self.buf.frombytes(rows.tobytes())
+
     def _spend(self, n: int) -> None:
         """Count ``n`` more executed blocks (cycle repeats, pecks), so no single line can run unbounded."""
         self.executed += n
@@ -460,6 +494,7 @@ class Interpreter:
 
     def _flush_full(self, chunk_moves: int):
         """Yield tables of exactly ``chunk_moves`` rows while the buffer holds that many (a cycle adds several)."""
+        self._materialize()
         n = chunk_moves * ROW
         while len(self.buf) >= n:
             rest = self.buf[n:]
@@ -468,6 +503,7 @@ class Interpreter:
             self.buf = rest
 
     def _flush(self) -> MoveTable:
+        self._materialize()
         a = np.frombuffer(self.buf, dtype=np.float64).reshape(-1, ROW) if len(self.buf) else np.zeros((0, ROW))
         cols = {
             "line": a[:, 0].astype(np.int64),
@@ -527,6 +563,8 @@ class Interpreter:
         return [p[0] + o[0] + t[0], p[1] + o[1] + t[1], p[2] + o[2] + t[2], abc[0], abc[1], abc[2]], t
 
     def _emit(self, motion, cutting, end_m, machine, center, direction, turns, radius, feed, duration, start_m=None):
+        if self._sbuf:
+            self._materialize()
         s = self.m if start_m is None else start_m
         if machine:
             start, end = s, end_m
@@ -723,7 +761,6 @@ class Interpreter:
         if blk.words:
             if self._hot(blk.words, i + 1):
                 return i + 1
-            self._hot_ofs = None
             return self._exec_words(i, blk.words)
         return i + 1
 
@@ -764,12 +801,9 @@ class Interpreter:
             feed = self.feed
         if code == 10 and feed == 0.0:
             return False
-        hot = self._hot_ofs
-        if hot is None:
-            o = self._ofs()
-            t = self.tvec
-            hot = self._hot_ofs = (o[0], o[1], o[2], t[0], t[1], t[2], self.g540)
-        ox, oy, oz, tx, ty, tz, g5 = hot
+        for v in (x, y, z):
+            if v is not None and not -1e15 < v < 1e15:
+                return False
         p = self.p
         p0, p1, p2 = p[0], p[1], p[2]
         if self.incremental:
@@ -780,57 +814,21 @@ class Interpreter:
             ex = x * u if x is not None else p0
             ey = y * u if y is not None else p1
             ez = z * u if z is not None else p2
-        dx, dy, dz = ex - p0, ey - p1, ez - p2
-        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if not dist < 1e15:
-            return False
+        if not self._sbuf:
+            self._capture()
+        ss = self._ss
+        self._sbuf.extend((line, 0.0 if code == 0 else 1.0, ex, ey, ez, feed))
         m = self.m
-        mx, my, mz = ex + ox + tx, ey + oy + ty, ez + oz + tz
+        mx, my, mz = ex + ss[6] + ss[9], ey + ss[7] + ss[10], ez + ss[8] + ss[11]
         self.feed = feed
-        if code == 0:
-            motion, cutting, rowfeed, duration = RAPID, 0.0, NAN, dist / self.rapid * 60.0
-        else:
-            motion, cutting, rowfeed, duration = FEED, 1.0, feed, dist / feed * 60.0
-        if code != self.motion:
-            self.motion = code
-        ra, rb, rc = m[3] - g5[3], m[4] - g5[4], m[5] - g5[5]
-        self.buf.extend(
-            (
-                line,
-                motion,
-                cutting,
-                m[0] - g5[0],
-                m[1] - g5[1],
-                m[2] - g5[2],
-                ra,
-                rb,
-                rc,
-                mx - g5[0],
-                my - g5[1],
-                mz - g5[2],
-                ra,
-                rb,
-                rc,
-                0.0,
-                NAN,
-                NAN,
-                NAN,
-                self.plane,
-                0.0,
-                0.0,
-                NAN,
-                rowfeed,
-                duration,
-                self.tool,
-                self.tlen,
-                self.spindle,
-            )
-        )
+        self.motion = code
         self.m = [mx, my, mz, m[3], m[4], m[5]]
         self.p = [ex, ey, ez, p[3], p[4], p[5]]
         return True
 
     def _exec_dynamic(self, i: int, sc) -> int:
+        if self._sbuf:
+            self._materialize()
         if sc.comments:
             ln = i + 1
             self.comments.extend((ln, c) for c in sc.comments)
@@ -860,7 +858,6 @@ class Interpreter:
                     self.set_numbered(key, value, col)
                 except ExprError as exc:
                     raise self.err(exc.column, exc.reason) from None
-        self._hot_ofs = None
         if words:
             return self._exec_words(i, tuple(words))
         return i + 1
@@ -1031,6 +1028,8 @@ class Interpreter:
 
     # ------------------------------------------------------------------ words
     def _exec_words(self, i: int, words) -> int:
+        if self._sbuf:
+            self._materialize()
         gs = []
         ms = []
         v: dict[str, float] = {}
