@@ -139,7 +139,8 @@ class Thresholds:
 
 @dataclass(frozen=True)
 class CheckViolation:
-    """One run of consecutive steps that fail one check.
+    """One run of consecutive steps that fail one check (a path can enter the same bad region several times,
+    e.g. a full circle on a three-fold symmetric machine: each entry is its own run, told apart by its steps).
 
     Attributes
     ----------
@@ -187,7 +188,8 @@ class CheckViolation:
         unit = f" {self.unit}" if self.unit else ""
         value = "" if math.isnan(self.worst) else f": worst {self.worst:.6g}{unit}, limit {self.limit:.6g}{unit}"
         plural = "s" if self.steps != 1 else ""
-        return f"{what}{value}, {self.lines}, {self.steps} step{plural}"
+        where = f"{self.first_step}" if self.first_step == self.last_step else f"{self.first_step}-{self.last_step}"
+        return f"{what}{value}, {self.lines}, {self.steps} step{plural} ({where})"
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -104,6 +104,9 @@ def test_margin_runs(ingersoll):
             if 0 <= outside < margin.size:
                 assert not low[outside]
     assert min(v.worst for v in found) == pytest.approx(m_min)
+    # the full circle (line 19) enters the low-margin region once per third of the machine: separate runs, and
+    # their messages stay distinct (step ranges)
+    assert len({v.message() for v in found}) == len(found)
     # a margin below every step's margin reports nothing
     assert checks.check_evaluation(ev, checks.Thresholds(min_margin={"strut_length": m_min * 0.99})) == []
 
@@ -198,7 +201,7 @@ def test_junit_and_annotations_render_every_case():
     assert cases[2].find("error").get("message") == "bad.nc:3:1: 100% wrong\nreally"
     props = {p.get("name"): p.get("value") for p in suite.find("properties")}
     assert props["machine"] == "machine <&>"
-    message = "cutting stiffness below minimum (load x): worst 1234.5 N/mm, limit 2000 N/mm, lines 12-14, 5 steps"
+    message = "cutting stiffness below minimum (load x): worst 1234.5 N/mm, limit 2000 N/mm, lines 12-14, 5 steps (5-9)"
     assert v.message() == message
     assert checks.github_annotations(report) == [
         f"::error file=a%2Cb%3Ac.nc,line=12::{message}",

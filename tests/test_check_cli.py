@@ -149,7 +149,8 @@ def test_github_annotations_exact(work, capsys):
     ]
     assert annotations[0] == (
         "::error file=a%2Cb.nc,line=10::cutting stiffness below minimum (load tangential): "
-        f"worst {expected[0].worst:.6g} N/mm, limit 34500 N/mm, lines 10-11, {expected[0].steps} steps"
+        f"worst {expected[0].worst:.6g} N/mm, limit 34500 N/mm, lines 10-11, {expected[0].steps} steps "
+        f"({expected[0].first_step}-{expected[0].last_step})"
     )
 
 

@@ -82,7 +82,7 @@ def test_thresholds_from_config_and_failure_summary(project):
         [
             "*part.nc: 4 violations (every step reachable; cutting stiffness >= 34500 N/mm)",
             "  part.nc:10: cutting stiffness below minimum (load tangential): worst * N/mm, limit 34500 N/mm, "
-            "lines 10-11, * steps",
+            "lines 10-11, * steps (*)",
         ]
     )
     assert "Traceback" not in result.stdout.str()
