@@ -352,7 +352,7 @@ def _fmt_gain(g: dict) -> str:
         v = g.get(key)
         return f"{key} {'n/a' if v is None else f'{v:+.{digits}f}'}{unit}"
 
-    parts = [one("k_min", " N/mm"), one("k_mean", " N/mm"), one("k_range", " N/mm"), one("min_margin", "", 3)]
+    parts = [one(k, " N/mm") for k in ("k_min", "k_mean", "k_range", "k_std")] + [one("min_margin", "", 3)]
     if not g.get("feasible_at_zero", True):
         parts.append("(yaw 0 does not reach every step)")
     return ", ".join(parts)
