@@ -342,6 +342,38 @@ def _stride(n: int, limit: int) -> int:
     return max(1, math.ceil(n / limit))
 
 
+def _unreachable_bands(reachable: np.ndarray, max_bands: int = 1000) -> list[dict[str, Any]]:
+    """Layout shapes shading the runs of unreachable steps (x in steps); on a long program with many short runs,
+    the steps are pooled into ``2·max_bands`` bins first, so the page keeps a bounded number of shapes."""
+    bad = ~np.asarray(reachable, dtype=bool)
+    n = bad.size
+    if not bad.any():
+        return []
+    width = 1
+    if n > 2 * max_bands:
+        width = math.ceil(n / (2 * max_bands))
+        pad = (-n) % width
+        bad = np.concatenate([bad, np.zeros(pad, dtype=bool)]).reshape(-1, width).any(axis=1)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(np.int8), [0]])))
+    bands = []
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        bands.append(
+            {
+                "type": "rect",
+                "xref": "x",
+                "yref": "paper",
+                "x0": a * width - 0.5,
+                "x1": min(b * width, n) - 0.5,
+                "y0": 0,
+                "y1": 1,
+                "fillcolor": "rgba(214,39,40,0.13)",
+                "line": {"width": 0},
+                "layer": "below",
+            }
+        )
+    return bands
+
+
 def _path_figures(figs: _Figures, evaluation) -> list[str]:
     tp = evaluation.toolpath
     n = len(tp)
@@ -380,10 +412,16 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
             trace["hovertemplate"] = "%{y:.3f} N/µm (NC line %{customdata[0]}, t %{customdata[1]:.2f} s)"
         data.append(trace)
     note = f" (one step in {st})" if st > 1 else ""
+    bands = _unreachable_bands(evaluation.reachable)
+    shaded = (
+        " Red bands: unreachable steps (the stiffness the model gives there, for a pose the machine cannot take)."
+        if bands
+        else ""
+    )
     html_parts = [
         "<h2>Stiffness along the path</h2>",
         f'<p class="note">Per step{note}; drag to zoom, double-click to reset. Gaps: no stiffness '
-        "(unreachable or singular step) or the other kind of move.</p>",
+        f"(singular pose) or the other kind of move.{shaded}</p>",
         figs.add(
             "stiffness",
             data,
@@ -391,6 +429,7 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
                 "xaxis": {"title": {"text": "step"}},
                 "yaxis": {"title": {"text": "stiffness [N/µm]"}},
                 "hovermode": "x unified",
+                "shapes": bands,
             },
         ),
     ]
@@ -517,7 +556,8 @@ def _path_figures(figs: _Figures, evaluation) -> list[str]:
                 "yaxis": {"title": {"text": "margin [-]"}},
                 "hovermode": "x unified",
                 "shapes": [
-                    {"type": "line", "xref": "paper", "x0": 0, "x1": 1, "y0": 0, "y1": 0, "line": {"color": "#900"}}
+                    *bands,
+                    {"type": "line", "xref": "paper", "x0": 0, "x1": 1, "y0": 0, "y1": 0, "line": {"color": "#900"}},
                 ],
             },
         ),

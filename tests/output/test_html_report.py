@@ -347,3 +347,30 @@ def test_100k_steps_stay_float32_and_compact(machine):
                 assert t["y"]["dtype"] == "f4", name
                 if name in ("stiffness", "margins"):
                     assert "x" not in t and decode(t["y"]).shape == (n,)
+
+
+def test_unreachable_steps_are_shaded(violating_html, violating_run):
+    """The red bands of the stiffness and margin figures cover exactly the unreachable steps (up to 2000 steps
+    they are not pooled)."""
+    ev = violating_run.evaluation
+    figs = Page(violating_html).figures()
+    for name in ("stiffness", "margins"):
+        rects = [sh for sh in figs[name]["layout"]["shapes"] if sh["type"] == "rect"]
+        covered = np.zeros(len(ev.reachable), dtype=bool)
+        for r in rects:
+            covered[int(r["x0"] + 0.5) : int(r["x1"] + 0.5)] = True
+        np.testing.assert_array_equal(covered, ~ev.reachable)
+
+
+def test_bands_of_a_long_program_are_bounded_and_cover_every_unreachable_step():
+    from gcode_stiffness.output.html_report import _unreachable_bands
+
+    rng = np.random.default_rng(7)
+    reachable = rng.random(100_003) > 0.01  # about 1000 isolated unreachable steps
+    bands = _unreachable_bands(reachable, max_bands=500)
+    assert 0 < len(bands) <= 500
+    covered = np.zeros(reachable.size, dtype=bool)
+    for r in bands:
+        covered[int(r["x0"] + 0.5) : int(r["x1"] + 0.5)] = True
+    assert covered[~reachable].all()
+    assert _unreachable_bands(np.ones(10, dtype=bool)) == []
