@@ -14,7 +14,15 @@ import json
 import sys
 import textwrap
 
-from gcode_stiffness.cli.common import add_output_option, emit, parse_floats, write_atomic
+from gcode_stiffness.cli.common import (
+    LOAD_HELP,
+    add_output_option,
+    emit,
+    parse_floats,
+    parse_load_spec,
+    parse_offset,
+    write_atomic,
+)
 from gcode_stiffness.errors import UsageError
 
 EXAMPLES = """\
@@ -57,11 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="least constraint margin (0 at a limit, ~1 far inside), for every kind or one kind; repeatable",
     )
     parser.add_argument("--offset", metavar="X,Y,Z[,C]", help="work zero in the machine frame [mm, deg] (default G54)")
-    parser.add_argument(
-        "--load",
-        metavar="MODE",
-        help="load direction: tangential (default), x, y, z, DX,DY,DZ, radial[:X,Y] or cutting[:FT,FR,FA]",
-    )
+    parser.add_argument("--load", metavar="MODE", help=LOAD_HELP)
     parser.add_argument("--model", choices=("truss", "rigid"), help="stiffness model (default truss)")
     parser.add_argument("--step", metavar="MM", help="largest interpolation step [mm] (default 1)")
     parser.add_argument("--offsets", metavar="FILE", help="work offsets (TOML [work_offsets] or LinuxCNC .var)")
@@ -127,16 +131,17 @@ def settings_from_args(args: argparse.Namespace):
     margins = _margins(args.min_margin or [], cfg.min_margin)
     thresholds = Thresholds(min_stiffness, margins)
 
+    # options parse as in `analyse` (cli.common); the configuration's values were validated when it was read
     placement = None
-    offset = parse_floats("--offset", args.offset, (3, 4), "X,Y,Z or X,Y,Z,C") if args.offset else cfg.offset
-    if offset is not None:
-        c = offset[3] if len(offset) == 4 else 0.0
-        placement = Placement(offset[0], offset[1], offset[2], c * RAD_PER_DEG)
-    load_text = args.load or cfg.load or "tangential"
-    try:
-        load = parse_load(load_text)
-    except ValueError as exc:
-        raise UsageError("--load", str(exc)) from None
+    if args.offset:
+        placement = parse_offset(args.offset)
+    elif cfg.offset is not None:
+        c = cfg.offset[3] if len(cfg.offset) == 4 else 0.0
+        placement = Placement(cfg.offset[0], cfg.offset[1], cfg.offset[2], c * RAD_PER_DEG)
+    if args.load:
+        load = parse_load_spec(args.load)
+    else:
+        load = parse_load(cfg.load or "tangential")
     step = _positive("--step", args.step) if args.step else (cfg.step_mm or 1.0)
     model = args.model or cfg.model or "truss"
     evaluation = {"placement": placement, "load": load, "model": model, "step_mm": step}
@@ -162,13 +167,20 @@ def run(args: argparse.Namespace) -> int:
         "offset": None if evaluation["placement"] is None else _placement_text(evaluation["placement"]),
     }
 
+    live = len(args.programs) > 1 and sys.stderr.isatty() and not getattr(args, "quiet", False)
+
     def progress(i: int, n: int, path: str) -> None:
         if getattr(args, "verbose", False):
             sys.stderr.write(f"[{i + 1}/{n}] {path}\n")
+        elif live:  # a one-line progress display, only on a terminal
+            sys.stderr.write(f"\r\033[K[{i + 1}/{n}] {path}"[:200])
+            sys.stderr.flush()
 
     report = checks.check_programs(
         args.programs, machine, thresholds, options, progress=progress, settings=settings, **evaluation
     )
+    if live and not getattr(args, "verbose", False):
+        sys.stderr.write("\r\033[K")
     inputs = [*args.programs, machine_path]
     if args.junit:
         text = checks.render_junit(report)

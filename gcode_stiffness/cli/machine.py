@@ -124,7 +124,7 @@ def run_import(args: argparse.Namespace) -> int:
     return 0
 
 
-def machine_summary(machine, workspace: bool = True, resolution: float | None = None) -> dict:
+def machine_summary(machine, workspace: bool = True, resolution: float | None = None, progress=None) -> dict:
     """What ``machine show`` prints, as a dict (lengths mm, angles deg, stiffness N/mm, volume mm³)."""
     import numpy as np
 
@@ -189,7 +189,7 @@ def machine_summary(machine, workspace: bool = True, resolution: float | None = 
         except ImportError:  # the workspace module lands with issue 3
             out["workspace"] = {"status": "not available"}
         else:
-            ws = workspace_volume(machine, resolution=resolution)
+            ws = workspace_volume(machine, resolution=resolution, progress=progress)
             out["workspace"] = {
                 "orientation_deg": [0.0, 0.0, 0.0],
                 "method": ws.method,
@@ -255,7 +255,7 @@ def render_show(s: dict) -> str:
         lines.append("workspace: not available (gcode_stiffness.machine.workspace is missing)")
     elif ws["volume_mm3"] > 0:
         lines.append(
-            f"workspace at zero orientation ({ws['method']}): {ws['volume_mm3'] / 1e9:.4g} m³, "
+            f"workspace at zero orientation ({ws['method']}): {_volume(ws['volume_mm3'])}, "
             f"z {ws['z_min_mm']:.1f} .. {ws['z_max_mm']:.1f} mm"
         )
     else:
@@ -263,12 +263,25 @@ def render_show(s: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _volume(mm3: float) -> str:
+    return f"{mm3 / 1e9:.4g} m³" if mm3 >= 1e7 else f"{mm3:.4g} mm³"
+
+
 def run_show(args: argparse.Namespace) -> int:
     from gcode_stiffness.machine.spec import load_machine
 
     machine = load_machine(args.file)
     resolution = _positive("--resolution", args.resolution)
-    summary = machine_summary(machine, workspace=not args.no_workspace, resolution=resolution)
+    progress = None
+    if sys.stderr.isatty() and not getattr(args, "quiet", False):
+
+        def progress(fraction: float) -> None:  # a one-line progress display, only on a terminal
+            sys.stderr.write(f"\r\033[Kworkspace volume {100 * fraction:3.0f} %")
+            sys.stderr.flush()
+
+    summary = machine_summary(machine, workspace=not args.no_workspace, resolution=resolution, progress=progress)
+    if progress is not None and not args.no_workspace:
+        sys.stderr.write("\r\033[K")
     if args.format == "json":
         emit(json.dumps(summary, indent=2) + "\n")
     else:
