@@ -382,10 +382,11 @@ def interpolate(
         norm = np.linalg.norm(d, axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             tangent[steps] = np.where(norm[:, None] > 0, d / norm[:, None], np.nan)
-        # The last step of an arc is its programmed end point exactly.
-        last = sj == 1.0
-        poses[steps[last], :3] = end[move_of_step[steps[last]], :3]
 
+    # A move's last step is its programmed end pose exactly (start + 1·(end − start) can be off by an ulp,
+    # and cos/sin of the end angle by more).
+    last = s == 1.0
+    poses[last] = end[move_of_step[last]]
     t_before = t_start + np.cumsum(moves.duration) - moves.duration
     t = t_before[move_of_step] + s * moves.duration[move_of_step]
     columns = {

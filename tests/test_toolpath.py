@@ -446,3 +446,12 @@ def test_max_steps_guard_names_the_line():
     moves = table([{"motion": FEED, "end": [1, 0, 0], "line": 5}, arc_row([1, 0, 0], [0, 0, 0], [1, 0, 0], line=9)])
     with pytest.raises(ValueError, match="NC line 9"):
         interpolate(moves, chord_tol_mm=1e-9, max_steps=10_000)
+
+
+def test_move_ends_are_exact():
+    rng = np.random.default_rng(11)
+    ends = rng.normal(size=(30, 6)) * 0.1 + np.array([1 / 3, 2 / 7, 1e-7, 0.1, 0.2, 0.3])
+    moves = table([{"motion": FEED, "end": e} for e in ends])
+    path = interpolate(moves, step_mm=0.013)
+    last = np.flatnonzero(np.diff(np.append(path.move_index, -1)) != 0)
+    np.testing.assert_array_equal(path.poses[last], ends)
