@@ -435,6 +435,8 @@ def check_program(
         message = str(exc)
         if message.startswith("PROGRAM: "):  # pipeline's "no such file" names the option, not the file
             message = f"{path}: {message[len('PROGRAM: ') :]}"
+        elif not message.startswith(path):  # e.g. the truss model refusing this machine: say which program
+            message = f"{path}: {message}"
         return ProgramCheck(path, "error", error=message, seconds=time.perf_counter() - start)
     except OSError as exc:
         return ProgramCheck(

@@ -219,3 +219,20 @@ def test_report_dict_is_json_safe(ingersoll):
     assert data["failed"] == 1 and data["exit_code"] == 1
     assert data["programs"][0]["k_mean"] is None  # nothing reachable was cut: NaN → null
     assert not math.isnan(data["programs"][0]["violations"][0]["worst"])
+
+
+def test_machine_the_truss_model_refuses_is_an_error_per_program(ingersoll):
+    """The genhexkins default machine has its controlled point in the platform-joint plane: truss → error naming
+    the program; rigid → a verdict."""
+    from gcode_stiffness.machine.linuxcnc import import_genhexkins
+    from gcode_stiffness.machine.spec import machine_from_dict
+
+    linuxcnc = REPO / "samples" / "linuxcnc"
+    hexapod = machine_from_dict(
+        import_genhexkins(linuxcnc / "genhexkins-default.hal", linuxcnc / "genhexkins-default.ini").data
+    )
+    where = Placement(0, 0, 500)
+    truss = checks.check_program(CASE_STUDY, hexapod, checks.Thresholds(), placement=where)
+    assert truss.status == "error" and truss.error.startswith(f"{CASE_STUDY}: truss model: ")
+    rigid = checks.check_program(CASE_STUDY, hexapod, checks.Thresholds(), placement=where, model="rigid")
+    assert rigid.status == "pass" and rigid.figures["k_mean"] > 0
