@@ -348,6 +348,7 @@ class Interpreter:
                                 code = -1
                             if (
                                 (code == 10 or code == 0)
+                                and (motion_mode == 10 or motion_mode == 0)
                                 and not (x is None and y is None and z is None)
                                 and (x is None or -1e15 < x < 1e15)
                                 and (y is None or -1e15 < y < 1e15)
@@ -778,10 +779,10 @@ class Interpreter:
         y = d.get("Y")
         z = d.get("Z")
         f = d.get("F")
+        if self.motion != 10 and self.motion != 0:
+            return False  # coming from a cycle, arc or G80: the general path resets the cycle state
         if g is None:
             code = self.motion
-            if code != 10 and code != 0:
-                return False
         elif g == 1.0:
             code = 10
         elif g == 0.0:

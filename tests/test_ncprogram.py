@@ -189,6 +189,16 @@ def test_canned_cycle_g91_repeats_and_g18():
     np.testing.assert_allclose(mt.end[-1, :3], [5, 10, 5])
 
 
+def test_g0_between_cycles_starts_a_new_initial_level():
+    """LinuxCNC keeps the G98 "initial level" only while cycle blocks follow each other; a G0 ends the run."""
+    prog = "G21 G90 F100\nG0 X0 Y0 Z10\nG99 G81 X0 Y0 Z-1 R2\nG0 Z5\nG98 G81 X5 Z-1 R2\nM2\n"
+    for tokenizer in ("strict", "auto"):
+        mt = read_program(prog, tokenizer=tokenizer)
+        assert mt.end[-1, 2] == pytest.approx(5.0)
+        mt = read_program(prog.replace("G0 Z5\n", ""), tokenizer=tokenizer)
+        assert mt.end[-1, 2] == pytest.approx(10.0)  # consecutive cycles: back to the first cycle's level
+
+
 def test_inverse_time_feed():
     mt = read_program("G21 G90\nG0 X0\nG93 G1 X30 F2\nG94 F60 G1 X0\nM2\n")
     assert mt.duration[1] == pytest.approx(30.0)  # F2 in G93: half a minute
