@@ -109,7 +109,7 @@ class Objective:
     weights : tuple of 4 floats
         ``(w_min, w_mean, w_range, w_std)`` for ``mix``.
     margin : float
-        Every step's constraint margin must be at least this (unit-free; 0 = just reachable).
+        Every step's constraint margin must be at least this (unit-free, ≥ 0; 0 = just reachable).
     """
 
     name: str = "max-mean"
@@ -121,8 +121,8 @@ class Objective:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {self.name!r}")
         if len(self.weights) != 4 or not all(math.isfinite(w) for w in self.weights):
             raise ValueError("weights must be 4 finite numbers (min, mean, range, std)")
-        if not math.isfinite(self.margin):
-            raise ValueError("margin must be finite")
+        if not (math.isfinite(self.margin) and self.margin >= 0):
+            raise ValueError("margin must be a finite number >= 0 (a step below 0 is not reachable)")
 
     def score(self, k_min: Array, k_mean: Array, k_range: Array, k_std: Array) -> Array:
         """Score (higher is better) [N/mm]; −∞ where no statistic exists."""

@@ -148,6 +148,10 @@ def test_margin_constraint_is_hard(ingersoll, coarse_run):
     assert st.feasible.tolist() == (base.min_margin >= m).tolist()
     assert st.feasible.sum() == 2
     np.testing.assert_array_equal(st.min_margin, base.min_margin)
+    with pytest.raises(ValueError, match=">= 0"):
+        pl.Objective("max-mean", margin=-0.1)  # would let unreachable steps count as feasible
+    with pytest.raises(ValueError, match="objective must be one of"):
+        pl.Objective("fastest")
 
 
 # ------------------------------------------------------------------------------------------- the paper's scenario

@@ -153,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
 
     spacing = _number("--grid-spacing", args.grid_spacing, positive=True)
     weights = parse_floats("--weights", args.weights, (4,), "MIN,MEAN,RANGE,STD")
-    margin = _number("--margin", args.margin)
+    margin = _number("--margin", args.margin, nonneg=True)
     load = _load(args.load)
     yaw_range = _number("--yaw-range", args.yaw_range, nonneg=True) * RAD_PER_DEG
     yaw_step = _number("--yaw-step", args.yaw_step, positive=True) * RAD_PER_DEG
