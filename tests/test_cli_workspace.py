@@ -40,6 +40,11 @@ def test_json_has_volume_bounds_and_slice_boundaries(capsys):
     assert s["area"] > 0 and len(s["boundary"]) >= 90
     assert all(len(p) == 2 for p in s["boundary"])
     assert sum(x["area"] for x in doc["slices"]) * ref.resolution["dz"] == pytest.approx(doc["volume"], rel=1e-9)
+    # the Y-Z cross-section (Fig. 8): one outer point on each side per slice, mirror-symmetric at zero orientation
+    section = doc["section_yz"]
+    assert len(section) == 2 * len(doc["slices"])
+    for (y1, z1), (y2, z2) in zip(section[::2], section[1::2], strict=True):
+        assert z1 == z2 and y1 > 0 and y2 == pytest.approx(-y1, abs=1e-6)
 
 
 def test_table_and_csv_and_orientation_in_degrees(capsys):

@@ -8,6 +8,11 @@ Examples::
     gcode-stiffness workspace --machine m.toml --constraints paper --sweep joint_angle=20:60:5
 
 The volume is in the machine file's length unit cubed; angles on the command line are degrees.
+
+Output: ``table`` and ``csv`` give the summary (volume, z_min, z_max, resolution, evaluations; one row per value
+for ``--sweep``); ``json`` adds, for the slice method, each slice's ``z``, ``area`` and boundary points
+``[x, y]`` (horizontal cross-sections) and ``section_yz``, the boundary points ``[y, z]`` of the vertical
+cross-section along Y (Masory & Wang's Fig. 8).
 """
 
 from __future__ import annotations
@@ -168,6 +173,20 @@ def _resolution_text(res: WorkspaceResult) -> str:
     return ", ".join(parts)
 
 
+def section_yz(res: WorkspaceResult) -> list[list[float]]:
+    """Boundary points ``[y, z]`` of the vertical cross-section through the rays' axis along Y (as Fig. 8)."""
+    points: list[list[float]] = []
+    for s in res.slices:
+        for target, sign in ((0.5 * math.pi, 1.0), (1.5 * math.pi, -1.0)):
+            j = int(np.argmin(np.abs(s.gamma - target)))
+            if abs(s.gamma[j] - target) > 1e-9:
+                continue  # Δγ does not divide 90°: no ray along ±Y
+            for rho in s.crossings[j]:
+                if rho > 0:
+                    points.append([round(s.centre[1] + sign * float(rho), 9), s.z])
+    return points
+
+
 def result_json(res: WorkspaceResult, machine_path: str, seconds: float) -> dict:
     """The JSON document of one volume: summary and, for slices, each slice's boundary points."""
     return {
@@ -181,6 +200,7 @@ def result_json(res: WorkspaceResult, machine_path: str, seconds: float) -> dict
         "resolution": {k: (math.degrees(v) if k == "dgamma" else v) for k, v in res.resolution.items()},
         "evaluations": res.evaluations,
         "seconds": round(seconds, 3),
+        "section_yz": section_yz(res),
         "slices": [
             {
                 "z": s.z,
