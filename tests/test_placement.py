@@ -21,7 +21,7 @@ from gcode_stiffness.evaluate import LoadSpec, evaluate
 from gcode_stiffness.frames import rotation_matrix
 from gcode_stiffness.machine.constraints import evaluate_constraints
 from gcode_stiffness.machine.stiffness import tip_stiffness
-from gcode_stiffness.pipeline import read_toolpath, reader_options
+from gcode_stiffness.pipeline import ReaderOptions, read_toolpath, reader_options
 from tests.conftest import SAMPLES
 
 CASE = SAMPLES / "case-study" / "planar-path.nc"
@@ -291,6 +291,12 @@ def test_yaw_auto_never_worse_than_yaw_zero_and_matches_evaluate(ingersoll, coar
         s = evaluate(tp, ingersoll, res.winner, model="rigid").summary
         key = {"max-min": s.k_min, "max-mean": s.k_mean}[name]
         assert res.ranking.score[0] == pytest.approx(key, rel=1e-9)
+        # the printed G54 values (x, y, z and C = the yaw) give the same evaluation through the reader's options
+        x, y, z = res.ranking.candidates.xyz[0]
+        g54 = ReaderOptions({"G54": (x, y, z, 0.0, 0.0, math.degrees(res.ranking.candidates.yaw[0]))}).g54_placement()
+        s = evaluate(tp, ingersoll, g54, model="rigid").summary
+        assert res.ranking.k_mean[0] == pytest.approx(s.k_mean, rel=1e-9)
+        assert "C" in pl.g10_line(res.winner) or res.ranking.candidates.yaw[0] == 0
 
 
 def test_yaw_modes_need_a_three_axis_program(ingersoll, tmp_path):
