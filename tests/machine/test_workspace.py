@@ -167,3 +167,39 @@ def test_sweep_values_and_sweep(masory):
     rows = workspace_sweep(masory, "joint_angle", [30.0, 45.0], resolution=0.25, kinds=PAPER_KINDS)
     assert [r.value for r in rows] == [30.0, 45.0]
     assert rows[0].result.volume < rows[1].result.volume
+
+
+def paper_boundary_search(machine, z, gammas, step, kinds):
+    """Masory & Wang's boundary search (section 3, Fig. 6), one pose at a time, as printed: on the first ray
+    increase ρ from the axis until a constraint is violated (A1); on each next ray start from the previous
+    radius, increase ρ while the point is inside, or decrease it until it is (A2, A3)."""
+
+    def inside(rho, g):
+        pose = np.array([[rho * math.cos(g), rho * math.sin(g), z, 0.0, 0.0, 0.0]])
+        return bool(evaluate_constraints(machine, pose, kinds=kinds).reachable[0])
+
+    radii = []
+    rho = 0.0
+    for g in gammas:
+        if inside(rho, g):
+            while inside(rho + step, g):
+                rho += step
+        else:
+            while rho > 0 and not inside(rho, g):
+                rho -= step
+        radii.append(rho)
+    return np.array(radii)
+
+
+def test_batched_search_matches_the_papers_tracking_search(masory):
+    """Our all-rays-at-once boundary search finds the same boundary as the paper's sequential search (Fig. 6),
+    and eq. 14 gives the same slice area, on three slices of the normalized platform."""
+    dgamma = math.radians(6.0)
+    res = workspace_volume(masory, resolution=0.1, dgamma=dgamma, kinds=PAPER_KINDS)
+    step = 0.01
+    for s in (res.slices[len(res.slices) // 4], res.slices[len(res.slices) // 2], res.slices[-4]):
+        ours = np.array([c[-1] for c in s.crossings])
+        paper = paper_boundary_search(masory, s.z, s.gamma, step, PAPER_KINDS)
+        assert np.all(np.abs(ours - paper) <= step + 1e-9)
+        area_paper = 0.5 * np.sum(paper**2) * dgamma  # eq. 14 without ΔZ
+        assert s.area == pytest.approx(area_paper, rel=2 * step / paper.min())
