@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -207,6 +208,12 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError("--grid", str(exc)) from None
         radius = radius or spacing
 
+    live = sys.stderr.isatty() and not getattr(args, "quiet", False)
+
+    def progress(done: int, total: int) -> None:  # a one-line progress display, only on a terminal
+        sys.stderr.write(f"\rplace: {done}/{total} candidates evaluated" + ("\n" if done == total else ""))
+        sys.stderr.flush()
+
     result = pl.search(
         toolpath,
         machine,
@@ -222,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
         seed=seed,
         maxiter=maxiter,
         yaw_candidates=yaw_candidates,
+        progress=progress if live else None,
     )
     profile = None
     if args.yaw == "per-step":
