@@ -77,6 +77,8 @@ def test_exit_2_unreadable_program_others_still_checked(work, capsys):
         (["part.nc", "--machine", str(MACHINE), "--load", "sideways"], "--load: expected tangential"),
         (["part.nc", "--machine", str(MACHINE), "--format", "json", "--github"], "--github: annotations and"),
         (["part.nc", "--machine", str(MACHINE), "--junit", "part.nc"], "refusing to overwrite an input file"),
+        (["part.nc", "--machine", str(MACHINE), "--junit", "no/r.xml"], "no/r.xml: folder 'no' does not exist"),
+        (["part.nc", "--machine", str(MACHINE), "-o", "part.nc", "--force"], "refusing to overwrite an input file"),
     ],
 )
 def test_exit_2_bad_usage_one_line(work, capsys, args, message):

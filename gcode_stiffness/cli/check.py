@@ -155,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.github and args.format == "json" and args.output in (None, "-"):
         raise UsageError("--github", "annotations and the JSON report would share standard output; use -o FILE")
+    _check_targets(args)  # before the (possibly long) evaluation, not after it
     machine_path, thresholds, evaluation, files, cfg = settings_from_args(args)
     machine = load_machine(machine_path)
     options = pipeline.reader_options(machine, **files)
@@ -198,6 +199,23 @@ def run(args: argparse.Namespace) -> int:
     if body:
         emit(body, args.output, force=args.force, inputs=inputs)
     return checks.exit_code(report)
+
+
+def _check_targets(args: argparse.Namespace) -> None:
+    """Refuse output files that cannot be written: a missing folder, an input, an existing report without --force."""
+    from pathlib import Path
+
+    programs = {Path(p).resolve() for p in args.programs}
+    for target, force in ((args.junit, True), (args.output, args.force)):
+        if target in (None, "-"):
+            continue
+        path = Path(target)
+        if not path.resolve().parent.is_dir():
+            raise UsageError(target, f"folder {str(path.parent)!r} does not exist")
+        if path.resolve() in programs:
+            raise UsageError(target, "refusing to overwrite an input file")
+        if path.exists() and not force:
+            raise UsageError(target, "file exists (use --force to overwrite)")
 
 
 def _placement_text(p) -> str:
