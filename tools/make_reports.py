@@ -15,7 +15,8 @@ Reports (all on ``samples/machines/ingersoll-nist.toml``, truss model, tangentia
     The same path moved to (1000, 0, 700) mm: most of it breaks joint-angle and strut-length limits; the
     violations table lists the NC lines.
 ``planar-path-z700.rrd``
-    The rerun recording of the first report's evaluation (``rerun reports/planar-path-z700.rrd``).
+    The rerun recording of the first report's evaluation (``rerun reports/planar-path-z700.rrd``);
+    ``planar-path-z700-rerun.png`` is the headless viewer on it (a smoke test: needs mesa-vulkan-drivers).
 
 The PNGs are headless-Chromium screenshots (``gcode_stiffness.output.browser``); without Chromium they are
 skipped with a message.
@@ -79,6 +80,31 @@ def placement_ranking(machine, toolpath) -> pd.DataFrame:
     return df
 
 
+def rerun_screenshot(rrd: Path, png: Path) -> str:
+    """A smoke-test PNG of the rerun viewer on a recording (needs a software Vulkan: mesa-vulkan-drivers).
+
+    The viewer takes the shot while the file may still be loading, so it shows the layout, not every step.
+    """
+    import shutil
+    import socket
+    import subprocess
+
+    exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    png.unlink(missing_ok=True)
+    cmd = [exe, "--headless", "--bind", "127.0.0.1", "--port", str(port), "--window-size", "1600x900",
+           "--screenshot-to", str(png), str(rrd)]  # fmt: skip
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"skipped ({exc})"
+    if proc.returncode != 0 or not png.exists():
+        return f"skipped (rerun exit {proc.returncode}; a headless shot needs mesa-vulkan-drivers)"
+    return f"{png.stat().st_size / 1e6:.2f} MB"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--no-screenshots", action="store_true", help="skip the PNG screenshots")
@@ -137,6 +163,9 @@ def main(argv: list[str] | None = None) -> int:
         for path in written:
             png = browser.screenshot(path, path.with_suffix(".png"), width=1200)  # the whole page
             print(f"{png.relative_to(REPO)}: {png.stat().st_size / 1e6:.2f} MB")
+    if not args.no_screenshots:
+        shot = OUT / "planar-path-z700-rerun.png"
+        print(f"{shot.relative_to(REPO)} (rerun viewer): {rerun_screenshot(rrd.path, shot)}")
     print(f"done in {time.perf_counter() - t0:.1f} s")
     return 0
 

@@ -25,8 +25,9 @@ Entities (all positions in the machine frame [mm]; view coordinates right-handed
                                          by the axial force per newton of load (``strut_colour="load"``, blue
                                          compression, red tension) or by the strut stiffness
                                          (``strut_colour="stiffness"``, viridis).
-``/metrics/stiffness``                   ``Scalars`` per step, two series: stiffness along the load and the
-                                         weakest-direction stiffness [N/µm].
+``/metrics/stiffness``                   ``Scalars`` per step, three series: stiffness along the load on
+                                         cutting steps (NaN on the others), on rapids (hidden at first), and
+                                         the weakest-direction stiffness [N/µm].
 ``/metrics/margins``                     ``Scalars`` per step, one series per constraint kind in the order of
                                          ``CONSTRAINT_KINDS`` (unit-free, > 0 inside; −∞ at a singularity is
                                          logged as NaN).
@@ -262,12 +263,23 @@ def _log_recording(rec, evaluation: Evaluation, machine: MachineSpec, strut_colo
         )
 
     # --- scalar series
-    def series(path: str, values: np.ndarray, names, colors=None) -> None:
-        rec.log(path, rr.SeriesLines(names=names, colors=colors, widths=1.5), static=True)
+    def series(path: str, values: np.ndarray, names, colors=None, visible=None) -> None:
+        rec.log(path, rr.SeriesLines(names=names, colors=colors, widths=1.5, visible_series=visible), static=True)
         rec.send_columns(path, index, rr.Scalars.columns(scalars=finite_or_nan(values)))
 
-    k_pair = np.stack([k_um, evaluation.k_min * N_PER_UM_PER_N_PER_MM], axis=1)
-    series("/metrics/stiffness", k_pair, ["k along load [N/µm]", "weakest k [N/µm]"], [[31, 119, 180], [214, 39, 40]])
+    cutting = np.asarray(tp.cutting, dtype=bool)
+    k_series = np.stack(
+        [np.where(cutting, k_um, np.nan), np.where(cutting, np.nan, k_um), evaluation.k_min * N_PER_UM_PER_N_PER_MM],
+        axis=1,
+    )
+    # rapids often run along Z, two to three times stiffer: hidden at first so the plot shows the cutting range
+    series(
+        "/metrics/stiffness",
+        k_series,
+        ["k along load, cutting [N/µm]", "k along load, rapid [N/µm]", "weakest k [N/µm]"],
+        [[31, 119, 180], [160, 160, 160], [214, 39, 40]],
+        [True, False, True],
+    )
     n_all = np.full(n, np.nan)
     margins = np.stack(
         [np.asarray(evaluation.constraints.get(f"margin_{kind}", n_all), dtype=float) for kind in CONSTRAINT_KINDS],

@@ -109,8 +109,10 @@ def test_scalar_series_equal_the_evaluation(violating_rrd, violating_run):
     _, rec = violating_rrd
     ev = violating_run.evaluation
     k = rec.scalars("/metrics/stiffness")
-    np.testing.assert_allclose(k[:, 0], ev.k_load / 1000.0, rtol=1e-12)  # N/µm
-    np.testing.assert_allclose(k[:, 1], ev.k_min / 1000.0, rtol=1e-12)
+    cut = ev.toolpath.cutting
+    np.testing.assert_allclose(k[:, 0], np.where(cut, ev.k_load / 1000.0, np.nan), rtol=1e-12)  # N/µm
+    np.testing.assert_allclose(k[:, 1], np.where(cut, np.nan, ev.k_load / 1000.0), rtol=1e-12)
+    np.testing.assert_allclose(k[:, 2], ev.k_min / 1000.0, rtol=1e-12)
     margins = rec.scalars("/metrics/margins")
     assert margins.shape == (len(ev.k_load), len(CONSTRAINT_KINDS))
     for j, kind in enumerate(CONSTRAINT_KINDS):
@@ -204,7 +206,7 @@ def test_100k_steps_read_back(tmp_path, machine):
     out = write_rerun(tmp_path / "big.rrd", run.evaluation, machine)
     rec = Recording(out.path)
     assert rec.rows("/machine/struts") == rec.rows("/metrics/stiffness") == n
-    np.testing.assert_allclose(rec.scalars("/metrics/stiffness")[:, 0], run.evaluation.k_load / 1000.0, rtol=1e-12)
+    np.testing.assert_allclose(rec.scalars("/metrics/stiffness")[:, 2], run.evaluation.k_min / 1000.0, rtol=1e-12)
 
 
 def test_quaternions_are_scalar_last():
