@@ -21,6 +21,7 @@ import argparse
 import json
 import logging
 import math
+import sys
 import time
 
 import numpy as np
@@ -225,11 +226,32 @@ def run(args: argparse.Namespace) -> int:
     sweep = parse_sweep(args.sweep) if args.sweep is not None else None
     machine = load_machine(args.machine)
     dgamma = math.radians(args.angle_step)
+    progress = None
+    if sys.stderr.isatty() and not getattr(args, "quiet", False):
+
+        def progress(fraction: float) -> None:  # a one-line progress display, only on a terminal
+            sys.stderr.write(f"\r\033[Kworkspace {100 * fraction:3.0f} %")
+            sys.stderr.flush()
+
     t0 = time.perf_counter()
+    try:
+        return _run(args, machine, kinds, orientations, sweep, dgamma, progress, t0)
+    finally:
+        if progress is not None:
+            sys.stderr.write("\r\033[K")
+
+
+def _run(args, machine, kinds, orientations, sweep, dgamma, progress, t0) -> int:
 
     if sweep is None:
         res = workspace_volume(
-            machine, orientations, method=args.method, resolution=args.resolution, dgamma=dgamma, kinds=kinds
+            machine,
+            orientations,
+            method=args.method,
+            resolution=args.resolution,
+            dgamma=dgamma,
+            kinds=kinds,
+            progress=progress,
         )
         seconds = time.perf_counter() - t0
         if args.format == "json":
@@ -266,6 +288,7 @@ def run(args: argparse.Namespace) -> int:
         dgamma=dgamma,
         kinds=kinds,
         stroke_constant=args.stroke_constant,
+        progress=progress,
     )
     frame = pd.DataFrame(
         {
