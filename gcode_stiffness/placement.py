@@ -370,7 +370,8 @@ class CandidateStats:
     weakest_line : ndarray of int
         NC line of the weakest reachable cutting step (0 if none).
     feasible : ndarray of bool
-        Every step meets the margin and at least one cutting step has a stiffness.
+        Every step meets the margin and at least one cutting step has a stiffness (a program without cutting
+        steps: every step meets the margin).
     score : ndarray
         The objective's score (higher is better) [N/mm].
     """
@@ -513,7 +514,8 @@ def stats_from_steps(k: Array, margin: Array, toolpath: Toolpath, objective: Obj
     frac = ok.mean(axis=1) if n else np.zeros(nc)
     min_margin = margin.min(axis=1) if n else np.full(nc, np.inf)
     weakest = np.where(has, toolpath.line[np.argmin(np.where(use, k, np.inf), axis=1)] if n else 0, 0)
-    feasible = ok.all(axis=1) & has
+    # a program without cutting steps (rapids only) has no stiffness statistics: reachability alone decides
+    feasible = ok.all(axis=1) & (has | (not toolpath.cutting.any()))
     return {
         "k_min": k_min,
         "k_mean": mean,

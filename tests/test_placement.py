@@ -274,6 +274,17 @@ def test_same_seed_same_result(ingersoll, coarse_run):
 # ------------------------------------------------------------------------------------------- yaw
 
 
+def test_program_without_cutting_steps_is_ranked_by_reachability_and_margin(ingersoll, tmp_path):
+    """Rapids only: no stiffness statistics, so reachability decides feasibility and the margin the order."""
+    prog = _write(tmp_path, "rapids.nc", "G21 G90\nG0 X0 Y0 Z10\nG0 X50 Y20\nG0 Z0\nM2\n")
+    tp = read_toolpath(prog, reader_options(ingersoll)).toolpath
+    assert not tp.cutting.any()
+    res = pl.search(tp, ingersoll, pl.Candidates.of([[0, 0, 300], [0, 0, 700], [0, 0, 3000]]), starts=0)
+    assert res.ranking.feasible.tolist() == [True, True, False]
+    assert res.ranking.min_margin[0] >= res.ranking.min_margin[1]
+    assert np.isnan(res.ranking.k_mean[0])
+
+
 def test_yaw_values():
     v = np.degrees(pl.yaw_values(math.radians(40), math.radians(15)))
     np.testing.assert_allclose(v, [0, -15, 15, -30, 30])

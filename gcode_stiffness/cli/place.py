@@ -301,7 +301,7 @@ def _gain(new, old) -> dict:
     for key in ("k_min", "k_mean", "k_range", "k_std", "min_margin", "score"):
         a, b = _finite(getattr(new, key)[0]), _finite(getattr(old, key)[0])
         out[key] = None if a is None or b is None else a - b
-    out["feasible_at_zero"] = bool(old.feasible[0])
+    out["reference_feasible"] = bool(old.feasible[0])
     return out
 
 
@@ -355,14 +355,14 @@ def _result_dict(args, result, profile, n_candidates: int, n_steps: int, machine
     return info
 
 
-def _fmt_gain(g: dict) -> str:
+def _fmt_gain(g: dict, reference: str) -> str:
     def one(key, unit, digits=0):
         v = g.get(key)
-        return f"{key} {'n/a' if v is None else f'{v:+.{digits}f}'}{unit}"
+        return f"{key} n/a" if v is None else f"{key} {v:+.{digits}f}{unit}"
 
     parts = [one(k, " N/mm") for k in ("k_min", "k_mean", "k_range", "k_std")] + [one("min_margin", "", 3)]
-    if not g.get("feasible_at_zero", True):
-        parts.append("(yaw 0 does not reach every step)")
+    if not g.get("reference_feasible", True):
+        parts.append(f"({reference} does not reach every step with the margin)")
     return ", ".join(parts)
 
 
@@ -394,15 +394,15 @@ def _table(info: dict, frame: pd.DataFrame) -> str:
     lines.append(f"G54: X {g['x']:.4f}  Y {g['y']:.4f}  Z {g['z']:.4f}  C {g['c_deg']:.4f}")
     lines.append(info["g10"])
     if "yaw_gain_over_zero" in info:
-        lines.append("yaw auto, gain over yaw 0: " + _fmt_gain(info["yaw_gain_over_zero"]))
+        lines.append("yaw auto, gain over yaw 0: " + _fmt_gain(info["yaw_gain_over_zero"], "yaw 0"))
     if "per_step" in info:
         p = info["per_step"]
         lines.append(
             f"yaw per-step: {p['knots']} knots every {p['knot_spacing_mm']:.1f} mm, yaw {p['yaw_min_deg']:.2f}"
             f"..{p['yaw_max_deg']:.2f} deg, written to {p['output']}"
         )
-        lines.append("  gain over yaw 0: " + _fmt_gain(p["gain_over_zero"]))
-        lines.append("  gain over the constant yaw: " + _fmt_gain(p["gain_over_constant"]))
+        lines.append("  gain over yaw 0: " + _fmt_gain(p["gain_over_zero"], "yaw 0"))
+        lines.append("  gain over the constant yaw: " + _fmt_gain(p["gain_over_constant"], "the constant yaw"))
     for note in info["notes"]:
         lines.append(f"note: {note}")
     return "\n".join(lines) + "\n"
