@@ -210,3 +210,21 @@ def test_output_file_and_quiet(work, capsys):
     assert main([*base, "-o", "r.txt"]) == 2  # exists: needs --force
     assert "file exists" in capsys.readouterr().err
     assert main([*base, "-o", "r.txt", "--force"]) == 0
+
+
+def test_margin_options_combine_over_the_config(work, capsys):
+    """A plain --min-margin sets every kind (replacing the file's); KIND=M then sets one kind."""
+    from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
+
+    (work / "gcode-stiffness.toml").write_text(f'machine = "{MACHINE}"\n[min_margin]\nstrut_length = 0.3\n')
+    code, out, _ = check(
+        capsys, "part.nc", "--offset", "0,0,700", "--format", "json", "--min-margin", "singularity=0.2"
+    )
+    assert code == 0
+    assert json.loads(out)["thresholds"]["min_margin"] == {"strut_length": 0.3, "singularity": 0.2}
+    code, out, _ = check(
+        capsys, "part.nc", "--offset", "0,0,700", "--format", "json", "--min-margin", "0.1",
+        "--min-margin", "singularity=0.2",
+    )  # fmt: skip
+    expected = {k: 0.1 for k in CONSTRAINT_KINDS} | {"singularity": 0.2}
+    assert json.loads(out)["thresholds"]["min_margin"] == expected
