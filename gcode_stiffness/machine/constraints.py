@@ -191,7 +191,7 @@ def evaluate_constraints(
     Raises
     ------
     ValueError
-        For an unknown kind or a poses array of the wrong shape.
+        For an unknown kind, a poses array of the wrong shape, or a ``state`` for another number of poses.
     """
     kinds = CONSTRAINT_KINDS if kinds is None else tuple(kinds)
     for k in kinds:
@@ -248,8 +248,10 @@ def evaluate_constraints(
         with ThreadPoolExecutor(nworkers) as pool:
             list(pool.map(run, tasks))
 
-    if state is not None and np.shape(state.lengths) == (n, 6):
-        # the caller's lengths where given (identical up to rounding)
+    if state is not None:
+        if np.shape(state.lengths) != (n, 6):
+            raise ValueError(f"state is for {np.shape(state.lengths)[0]} poses, not {n}")
+        # the caller's lengths (identical up to rounding)
         out_values["lengths"] = np.where(finite[:, None], np.asarray(state.lengths, dtype=float), np.nan)
 
     names = np.array((*kinds, INVALID_POSE) if kinds else ("", INVALID_POSE), dtype=object)

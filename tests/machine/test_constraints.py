@@ -139,6 +139,16 @@ def test_chunks_and_threads_do_not_change_results(masory):
     np.testing.assert_array_equal(head.values["condition_number"], one.values["condition_number"][:500])
 
 
+def test_state_is_reused_and_checked(masory):
+    rng = np.random.default_rng(13)
+    poses = masory_poses(rng, 5)
+    st = inverse_kinematics(masory, poses)
+    with_state = evaluate_constraints(masory, poses, state=st)
+    np.testing.assert_allclose(with_state.values["lengths"], evaluate_constraints(masory, poses).values["lengths"])
+    with pytest.raises(ValueError, match="state is for 5 poses, not 4"):
+        evaluate_constraints(masory, poses[:4], state=st)
+
+
 def test_non_finite_poses_are_unreachable(masory):
     poses = np.array([[0, 0, 5.6, 0, 0, 0], [np.nan, 0, 5.6, 0, 0, 0], [0, 0, np.inf, 0, 0, 0]], dtype=float)
     res = evaluate_constraints(masory, poses)
