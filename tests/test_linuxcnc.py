@@ -132,6 +132,9 @@ def test_spindle_offset_ini_references_and_mm(tmp_path):
     ours = inverse_kinematics(machine, np.concatenate([pose[:3], np.radians(pose[3:])])[None]).lengths[0]
     assert np.max(np.abs(ours - expected)) <= 1.0001e-3
     assert "spindle-offset = 50 mm added" in result.toml
+    assert "not modelled" not in result.toml
+    hal.write_text(hal.read_text() + "setp genhexkins.base-n.0.z 1\nsetp genhexkins.screw-lead 5\n")
+    assert "screw-lead strut-length correction are not modelled" in import_genhexkins(hal, ini).toml
 
 
 @pytest.mark.parametrize(

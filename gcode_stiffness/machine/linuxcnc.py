@@ -305,6 +305,11 @@ def import_genhexkins(
         notes.append(f"genhexkins.spindle-offset = {spindle:g} {unit_name} added to the Z of every joint")
     if params.get("genhexkins.tool-offset", (0.0, 0))[0]:
         notes.append("genhexkins.tool-offset is not baked in: tool lengths come from the NC program (G43)")
+    if any("-n." in key for key in params) or params.get("genhexkins.screw-lead", (0.0, 0))[0]:
+        notes.append(
+            "genhexkins' joint axes (base-n, platform-n) and screw-lead strut-length correction are not modelled; "
+            "joint sockets are ASSUMED along the struts at mid-stroke"
+        )
     base[:, 2] += spindle
     plat[:, 2] += spindle
     base *= unit_mm
