@@ -171,9 +171,25 @@ def _facts(pairs: Sequence[tuple[str, Any]]) -> str:
     return f'<table class="facts-table"><tbody>{rows}</tbody></table>'
 
 
+def _json_ready(obj: Any) -> Any:
+    """Plain JSON values: NaN and infinities become null (``JSON.parse`` rejects ``NaN``), numpy scalars floats."""
+    if isinstance(obj, dict):
+        return {k: _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
 def _safe_json(obj: Any) -> str:
-    """JSON for a ``<script type="application/json">`` block: no ``<``, ``>`` or ``&`` can end the block."""
-    text = obj if isinstance(obj, str) else json.dumps(obj)
+    """JSON for a ``<script type="application/json">`` block: strict JSON, and no ``<``, ``>`` or ``&`` that could
+    end the block."""
+    text = json.dumps(_json_ready(obj), allow_nan=False)
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 

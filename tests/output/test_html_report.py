@@ -374,3 +374,15 @@ def test_bands_of_a_long_program_are_bounded_and_cover_every_unreachable_step():
         covered[int(r["x0"] + 0.5) : int(r["x1"] + 0.5)] = True
     assert covered[~reachable].all()
     assert _unreachable_bands(np.ones(10, dtype=bool)) == []
+
+
+def test_figure_json_is_strict_even_with_nan_inputs():
+    """A NaN in section data becomes null, never the ``NaN`` token that ``JSON.parse`` rejects."""
+    ranking = pd.DataFrame({"x": [np.nan, 1.0], "y": [0.0, np.inf], "objective": [1.0, np.nan]})
+    html = render_html_report(placement=ranking)
+    blocks = [body for a, body in Page(html).scripts if a.get("type") == "application/json"]
+    assert blocks
+    for body in blocks:
+        json.loads(body, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
+    best = Page(html).figures()["placement"]["data"][1]
+    assert best["x"] == [None] and best["y"] == [0.0]
