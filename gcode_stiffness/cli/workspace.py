@@ -236,6 +236,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         return _run(args, machine, kinds, orientations, sweep, dgamma, progress, t0)
+    except ValueError as exc:  # a resolution too fine for the machine (workspace.MAX_EVALUATIONS)
+        raise UsageError("--resolution" if "resolution" in str(exc) else "workspace", str(exc)) from None
     finally:
         if progress is not None:
             sys.stderr.write("\r\033[K")

@@ -308,6 +308,18 @@ def volume_of(
     return _slices(reach, (lo, hi), resolution, dgamma, refine, progress)
 
 
+MAX_EVALUATIONS = 3e8
+"""Refuse resolutions that would need more pose evaluations than this (minutes of work and gigabytes)."""
+
+
+def _check_size(estimate: float, step: float) -> None:
+    if estimate > MAX_EVALUATIONS:
+        raise ValueError(
+            f"resolution {step:g} is too fine for this workspace: about {estimate:.2g} pose evaluations "
+            f"(limit {MAX_EVALUATIONS:.0e})"
+        )
+
+
 def _voxels(reach: Reach, box, h, progress) -> WorkspaceResult:
     lo, hi = box
     if h is None:
@@ -316,6 +328,7 @@ def _voxels(reach: Reach, box, h, progress) -> WorkspaceResult:
     fine_per = 4
     coarse = fine_per * h
     counts = np.maximum(np.ceil((hi - lo) / coarse).astype(int), 1)
+    _check_size(float(np.prod(counts.astype(float))) * 8, h)  # a shell of blocks around the set, roughly
     centre = 0.5 * (lo + hi)
     origin = centre - 0.5 * counts * coarse  # lower corner of the coarse grid
     axes = [origin[i] + (np.arange(counts[i]) + 0.5) * coarse for i in range(3)]
@@ -382,6 +395,7 @@ def _slices(reach: Reach, box, step, dgamma, refine, progress) -> WorkspaceResul
     nrc = max(2, math.ceil(rho_box / coarse) + 1)
     rc = np.linspace(0.0, rho_box, nrc)
     gc = gamma[:: max(1, min(4, n_gamma // 8))]
+    _check_size(nzc * gc.size * nrc * 16, step)  # the fine scan is about 64/4 = 16 times the coarse one
     okc, ev = _ray_scan(reach, centre, zc, gc, rc)
     evaluations += ev
     if progress is not None:
