@@ -107,6 +107,9 @@ def test_statement_3_orientation_shrinks_the_workspace():
     v = [volume(rpy_deg=a) for a in (0.0, 5.0, 10.0, 15.0)]
     assert v[0] > v[1] > v[2] > v[3] > 0
     assert v[3] < 0.5 * v[0]
+    nominal = [volume(True, rpy_deg=a) for a in (0.0, 5.0, 10.0, 15.0)]  # the same with nominal mounting
+    assert nominal[0] > nominal[1] > nominal[2] > nominal[3] > 0
+    assert all(n > p for n, p in zip(nominal, v, strict=True))
     m = machine()
     grid = np.radians(np.stack(np.meshgrid(*[[-10.0, 0.0, 10.0]] * 3, indexing="ij"), -1).reshape(-1, 3))
     dexterous = workspace_volume(m, grid, resolution=RES, kinds=PAPER_KINDS).volume
