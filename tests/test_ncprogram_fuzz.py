@@ -124,3 +124,22 @@ def test_block_line_splitting_equals_file_iteration(text, block):
 
     expected = [line.rstrip("\r\n") for line in io.StringIO(text, newline=None)]
     assert list(_split_lines(io.StringIO(text, newline=None), block)) == expected
+
+
+@FUZZ
+@given(mutated())
+def test_fast_and_strict_tokenizers_agree_on_mutated_programs(text):
+    """Same table, or the same error, whichever tokenizer reads the lines."""
+    results = []
+    for tokenizer in ("auto", "strict"):
+        try:
+            results.append(read_program(text, max_blocks=3000, tools={1: 10.0}, tokenizer=tokenizer))
+        except NCProgramError as exc:
+            results.append(str(exc))
+    fast, strict = results
+    if isinstance(fast, str) or isinstance(strict, str):
+        assert fast == strict
+        return
+    for name in ("line", "motion", "cutting", "start", "end", "center", "radius", "feed", "duration", "tool_length"):
+        np.testing.assert_array_equal(getattr(fast, name), getattr(strict, name), err_msg=name)
+    assert fast.messages == strict.messages and fast.comments == strict.comments
