@@ -1,6 +1,7 @@
 """Scale-out: speed-up over serial for 200 programs, on this machine's cores and on a Dask LocalCluster (issue 11).
 
-Each program is the sample case study with its own placement offset baked in as a G54 (so all 200 differ). The
+Each program is the sample case study's contour cut 20 times, with its own offset baked in as a G10 L2 G54 (so all
+200 differ). The
 serial run is measured in the same run; results of every mode are checked identical to it. Scaling efficiency is
 speed-up / workers.
 
@@ -35,12 +36,11 @@ def main() -> None:
     paths = []
     for i in range(args.programs):
         p = tmp / f"p{i:03d}.nc"
-        # a different shift per program: the path moves around the work plane
-        p.write_text(
-            base.replace(
-                "G21 G90 G17 G94", f"G21 G90 G17 G94\nG10 L2 P1 X{(i % 9) * 20 - 80} Y{(i // 9 % 9) * 20 - 80} Z0"
-            )
-        )
+        # a different shift per program (the path moves around the work plane), and 20 passes of the contour
+        # (about 25,000 steps): enough work per task to be worth shipping to another process
+        shift = f"G10 L2 P1 X{(i % 9) * 20 - 80} Y{(i // 9 % 9) * 20 - 80} Z0"
+        body = base.replace("%\n", "").replace("M30\n", "")
+        p.write_text(body.replace("G21 G90 G17 G94", "G21 G90 G17 G94\n" + shift) + body * 19 + "M30\n")
         paths.append(p)
     tasks = make_tasks(paths, machine, reader_options(machine), placement=Placement(0, 0, 700))
     cpus = os.cpu_count() or 1
