@@ -743,6 +743,7 @@ class Interpreter:
         """Handle % delimiters; True when the line is a % line (nothing else to do)."""
         if percent:
             if self.seen_content:
+                self.message("% program delimiter: end of program (the rest of the file is not read)")
                 raise _End
             self.seen_content = True
             self.percent_open = True
@@ -758,6 +759,7 @@ class Interpreter:
         if self._start_of_content(blk.percent, bool(blk.words or blk.comments)):
             return i + 1
         if blk.block_delete and self.block_delete:
+            self.message("block deleted (/): line skipped")
             return i + 1
         if blk.words:
             if self._hot(blk.words, i + 1):
@@ -836,6 +838,7 @@ class Interpreter:
         if self._start_of_content(sc.percent, True):
             return i + 1
         if sc.block_delete and self.block_delete:
+            self.message("block deleted (/): line skipped")
             return i + 1
         if sc.oword is not None:
             return self._exec_oword(i, sc.oword)
@@ -1241,7 +1244,7 @@ class Interpreter:
         # 21: stops and subprograms
         for code, mcol in mcodes:
             if code in (2, 30):
-                self.message(f"program end M{code}")
+                self.message(f"program end M{code} (the rest of the file is not read)")
                 self.ended = True
                 raise _End
             if code == 98:
