@@ -126,6 +126,24 @@ def test_hanging_machine_home_is_reachable(ingersoll):
     assert res.values["condition_number"][0] == pytest.approx(kappa, rel=1e-7)
 
 
+def test_perpendicular_mounting_on_a_hanging_machine(ingersoll):
+    """Eq. 5a/5b with the plate normal signed acute to the struts at home: on the hanging Ingersoll machine the
+    sockets point down, and θ is the angle between the strut and −Z, well below 90°."""
+    import copy
+
+    from gcode_stiffness.machine.spec import machine_from_dict
+
+    raw = copy.deepcopy(ingersoll.raw)
+    raw["joints"]["mounting"] = "perpendicular"
+    hanging = machine_from_dict(raw, source="ingersoll-perpendicular")
+    res = evaluate_constraints(hanging, hanging.home[None])
+    u = inverse_kinematics(hanging, hanging.home[None]).strut_dirs_in_machine[0]
+    expected = np.degrees(np.arccos(-u[:, 2]))
+    np.testing.assert_allclose(np.degrees(res.values["theta_base"][0]), expected, atol=1e-5)
+    np.testing.assert_allclose(np.degrees(res.values["theta_platform"][0]), expected, atol=1e-5)
+    assert expected.max() < 60.0
+
+
 def test_chunks_and_threads_do_not_change_results(masory):
     """More poses than one chunk, one thread vs two: identical arrays."""
     rng = np.random.default_rng(4)
