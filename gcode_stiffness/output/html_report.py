@@ -16,7 +16,7 @@ Sections (each only when its input is given)
 * The 3D path of the controlled point coloured by the stiffness along the load (machine frame [mm]).
 * Constraint margins along the path, one series per kind (unit-free, > 0 inside).
 * Violations (runs of steps that break a constraint) with their NC lines and the NC text of the first line;
-  the weakest NC lines; the program's NC comments, escaped.
+  the weakest NC lines; the tool table the program was read with; the program's NC comments, escaped.
 * ``placement``: a ranking of candidate placements (the paper's section 6 search).
 * ``stiffness_map``: stiffness over a plane of tool positions (Clinton et al. 1996, Figs. 8–9).
 * ``workspace``: cross-sections and volume (Masory & Wang 1994, Figs. 8–16), or a parameter sweep.
@@ -38,10 +38,10 @@ Input shapes of the optional sections
     outer boundary is the last crossing of each ray) is accepted too. A DataFrame is a sweep: its first column
     is the swept parameter, every other numeric column is plotted against it and the table is shown.
 
-Escaping: every string that comes from an input (file names, machine name, NC comments and NC text,
-DataFrame cells and column names, titles) goes through :func:`html.escape` in HTML, and through JSON with
-``<``, ``>``, ``&`` as ``\\u003c`` … inside the figure blocks; input strings never go into figure titles
-or plotly text (which plotly renders as markup).
+Escaping: every string that comes from an input (file names, machine name, NC comments and NC text, tool
+descriptions, DataFrame cells and column names, titles) goes through :func:`html.escape` in HTML, and through
+JSON with ``<``, ``>``, ``&`` as ``\\u003c`` … inside the figure blocks; input strings never go into figure
+titles or plotly text (which plotly renders as markup).
 
 Why plotly: see the README's outputs section (interactive zoom over 100k+ points with WebGL, one
 self-contained file with ``pip`` only; a fixed cost of about 4.8 MB of JavaScript per report).
@@ -634,6 +634,30 @@ def _comments_section(program_run) -> list[str]:
     ]
 
 
+def _tools_section(program_run) -> list[str]:
+    """The tool table the program was read with (number, length, diameter, description), tools used first."""
+    table = getattr(program_run.options, "tools", None) or {}
+    if not table:
+        return []
+    used = {int(t) for t in np.unique(program_run.moves.tool)} if len(program_run.moves) else set()
+    rows = []
+    for number, entry in sorted(table.items(), key=lambda kv: (int(kv[0]) not in used, int(kv[0]))):
+        length = getattr(entry, "length", entry)
+        rows.append(
+            (
+                int(number),
+                "yes" if int(number) in used else "no",
+                float(length) if isinstance(length, int | float | np.number) else str(length),
+                float(getattr(entry, "diameter", math.nan)),
+                str(getattr(entry, "description", "")),
+            )
+        )
+    return [
+        "<h2>Tools</h2>",
+        _table(["T", "used", "length [mm]", "diameter [mm]", "description"], rows, [True, False, True, True, False]),
+    ]
+
+
 def _placement_section(figs: _Figures, ranking) -> list[str]:
     import pandas as pd
 
@@ -893,6 +917,7 @@ def render_html_report(
         body += _path_figures(figs, evaluation)
         body += _violations_section(evaluation, nc_lines)
     if program_run is not None:
+        body += _tools_section(program_run)
         body += _comments_section(program_run)
     if placement is not None:
         body += _placement_section(figs, placement)

@@ -386,3 +386,22 @@ def test_figure_json_is_strict_even_with_nan_inputs():
         json.loads(body, parse_constant=lambda c: pytest.fail(f"non-standard JSON constant {c}"))
     best = Page(html).figures()["placement"]["data"][1]
     assert best["x"] == [None] and best["y"] == [0.0]
+
+
+def test_tool_descriptions_are_escaped(machine, tmp_path):
+    """The tool table is listed (used tools first) and its free-text descriptions show as text."""
+    from gcode_stiffness.evaluate import Placement
+    from gcode_stiffness.ncprogram import Tool
+    from gcode_stiffness.pipeline import ReaderOptions, analyse_program
+
+    program = tmp_path / "tools.nc"
+    program.write_text("G21 G90 G17 G94\nT2 M6\nG43 H2\nG0 Z20\nG1 X10 F500\nM30\n")
+    tools = {1: Tool(1, 40.0, 6.0, "<script>alert(3)</script>"), 2: Tool(2, 55.5, 12.0, "end mill <b>12</b> & co")}
+    run = analyse_program(program, machine, ReaderOptions({}, tools, 10_000.0), placement=Placement(0, 0, 700))
+    html = render_html_report(machine=machine, program_run=run)
+    page = Page(html)
+    section = html.split("<h2>Tools</h2>")[1].split("</table>")[0]
+    rows = re.findall(r"<tr>(.*?)</tr>", section.split("<tbody>")[1])
+    assert len(rows) == 2 and '<td class="num">2</td><td>yes</td>' in rows[0] and "<td>no</td>" in rows[1]
+    assert "55.5" in rows[0] and "end mill &lt;b&gt;12&lt;/b&gt; &amp; co" in rows[0]
+    assert "<script>alert(3)</script>" in page.visible_text and "<script>alert" not in html
