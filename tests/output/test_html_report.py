@@ -405,3 +405,15 @@ def test_tool_descriptions_are_escaped(machine, tmp_path):
     assert len(rows) == 2 and '<td class="num">2</td><td>yes</td>' in rows[0] and "<td>no</td>" in rows[1]
     assert "55.5" in rows[0] and "end mill &lt;b&gt;12&lt;/b&gt; &amp; co" in rows[0]
     assert "<script>alert(3)</script>" in page.visible_text and "<script>alert" not in html
+
+
+def test_a_program_without_motion_gives_a_plain_report(machine, tmp_path):
+    from gcode_stiffness.pipeline import analyse_program
+
+    program = tmp_path / "empty.nc"
+    program.write_text("G21 G90\nM30\n")
+    run = analyse_program(program, machine)
+    page = Page(render_html_report(machine=machine, program_run=run))
+    assert "The program has no motion." in page.visible_text and "No steps." in page.visible_text
+    assert page.figures() == {}
+    assert len(page.executable_scripts()) == 1  # the error hook only: no plotly.js without figures

@@ -218,3 +218,15 @@ def test_quaternions_are_scalar_last():
     q = _quaternions_xyzw(rot)
     np.testing.assert_allclose(q[0], [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-12)
     np.testing.assert_allclose(q[1], [0, 0, 0, 1])
+
+
+def test_a_program_without_motion_gives_a_static_recording(tmp_path, machine):
+    from gcode_stiffness.pipeline import analyse_program
+
+    program = tmp_path / "empty.nc"
+    program.write_text("G21 G90\nM30\n")
+    run = analyse_program(program, machine)
+    out = write_rerun(tmp_path / "e.rrd", run.evaluation, machine)
+    rec = Recording(out.path)
+    assert out.steps == 0 and not rec.temporal
+    assert {"/machine/base_joints", "/machine/platform/joints", "/meta"} <= set(rec.static)
