@@ -189,7 +189,12 @@ def machine_summary(machine, workspace: bool = True, resolution: float | None = 
         except ImportError:  # the workspace module lands with issue 3
             out["workspace"] = {"status": "not available"}
         else:
-            ws = workspace_volume(machine, resolution=resolution, progress=progress)
+            try:
+                ws = workspace_volume(machine, resolution=resolution, progress=progress)
+            except ValueError as exc:  # e.g. a resolution too fine to evaluate
+                from gcode_stiffness.errors import UsageError
+
+                raise UsageError("--resolution", str(exc)) from None
             out["workspace"] = {
                 "orientation_deg": [0.0, 0.0, 0.0],
                 "method": ws.method,
