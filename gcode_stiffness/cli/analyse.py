@@ -19,6 +19,7 @@ import sys
 import textwrap
 from dataclasses import dataclass
 
+from gcode_stiffness.atomic import write_via_temp
 from gcode_stiffness.cli.common import (
     LOAD_HELP,
     parse_load_spec,
@@ -347,31 +348,25 @@ def _same(a: str, b: str) -> bool:
 
 def _write_parquet_chunks(path: str, frames) -> None:
     """Write DataFrames as one Parquet file, chunk by chunk, through a temporary file and a rename."""
-    import os
-    import tempfile
-    from pathlib import Path
-
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError as exc:
         raise NotYetImplementedError(f"--parquet: needs pyarrow ({exc})") from None
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or Path("."))
-    os.close(fd)
-    try:
+
+    def fill(tmp) -> None:
         writer = None
-        for frame in frames:
-            table = pa.Table.from_pandas(frame, preserve_index=False)
-            if writer is None:
-                writer = pq.ParquetWriter(tmp, table.schema)
-            writer.write_table(table.cast(writer.schema))
-        if writer is not None:
-            writer.close()
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+        try:
+            for frame in frames:
+                table = pa.Table.from_pandas(frame, preserve_index=False)
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table.cast(writer.schema))
+        finally:
+            if writer is not None:
+                writer.close()
+
+    write_via_temp(path, fill)
 
 
 def _write_html(path: str, run: ProgramRun, machine) -> None:

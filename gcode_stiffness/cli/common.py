@@ -8,13 +8,13 @@ import json
 import math
 import os
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from gcode_stiffness.atomic import write_via_temp
 from gcode_stiffness.errors import NotYetImplementedError, UsageError
 
 FORMATS = ("table", "csv", "json")
@@ -94,15 +94,13 @@ def write_atomic(
     directory = target.parent if str(target.parent) else Path(".")
     if not directory.is_dir():
         raise UsageError(str(path), f"folder {str(directory)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-    try:
-        mode = {"mode": "wb"} if binary else {"mode": "w", "encoding": "utf-8", "newline": ""}
-        with os.fdopen(fd, **mode) as handle:
+    mode = {"mode": "wb"} if binary else {"mode": "w", "encoding": "utf-8", "newline": ""}
+
+    def fill(tmp: Path) -> None:
+        with open(tmp, **mode) as handle:
             write(handle)
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+
+    write_via_temp(target, fill)
 
 
 def emit(

@@ -1,20 +1,11 @@
-"""Helpers shared by the output writers: atomic file writing, colour maps, finite-value cleaning.
-
-``output/`` sits at the right end of the pipeline and must not import the CLI (see ``DESIGN.md``), so the
-temp-file-and-rename writer lives here rather than reusing ``cli.common.write_atomic``.
-"""
+"""Helpers shared by the output writers: colour maps, finite-value cleaning, and the package's atomic writer."""
 
 from __future__ import annotations
-
-import os
-import tempfile
-from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gcode_stiffness.errors import UsageError
+from gcode_stiffness.atomic import write_via_temp
 
 #: Viridis anchor colours (matplotlib's viridis sampled at 0, 1/8, ..., 1), RGB 0-255.
 VIRIDIS = np.array(
@@ -87,43 +78,5 @@ def finite_or_nan(values: ArrayLike) -> NDArray[np.float64]:
     return out
 
 
-def write_atomic(path: str | os.PathLike[str], write: Callable[[Path], None]) -> Path:
-    """Let ``write`` fill a temporary file in the target's folder, then rename it onto the target.
-
-    An interrupted run never leaves a half-written file under the target name.
-
-    Parameters
-    ----------
-    path : path-like
-        The target file.
-    write : callable
-        Called with the temporary file's path; must write the whole file there.
-
-    Returns
-    -------
-    Path
-        The target.
-
-    Raises
-    ------
-    UsageError
-        When the target's folder does not exist or the target is a folder.
-    """
-    target = Path(path)
-    directory = target.parent if str(target.parent) else Path(".")
-    if not directory.is_dir():
-        raise UsageError(str(path), f"folder {str(directory)!r} does not exist")
-    if target.is_dir():
-        raise UsageError(str(path), "is a folder, not a file")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=directory)
-    os.close(fd)
-    try:
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; the target gets the usual permissions
-        write(Path(tmp))
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+# The package-wide temp-file-and-rename writer (reports and recordings use it like every other output).
+write_atomic = write_via_temp
