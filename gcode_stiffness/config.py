@@ -41,13 +41,12 @@ become "no threshold".
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from gcode_stiffness.errors import GCodeStiffnessError
+from gcode_stiffness.errors import ConfigError, read_toml
 
 CONFIG_NAME = "gcode-stiffness.toml"
 PYPROJECT = "pyproject.toml"
@@ -64,22 +63,6 @@ KEYS = (
     "offsets_file",
     "tools_file",
 )
-
-
-@dataclass(eq=False)
-class ConfigError(GCodeStiffnessError):
-    """A bad configuration file, rendered ``pyproject.toml: tool.gcode-stiffness.min_margin: must be a number``."""
-
-    path: str | PathLike[str] | None
-    key: str
-    reason: str
-
-    def __post_init__(self) -> None:
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        where = f"{self.key}: " if self.key else ""
-        return f"{self.path if self.path is not None else '<config>'}: {where}{self.reason}"
 
 
 @dataclass(frozen=True)
@@ -257,18 +240,7 @@ def config_from_dict(
 
 
 def _read_toml(path: Path) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(str(path), "", "file not found") from None
-    except IsADirectoryError:
-        raise ConfigError(str(path), "", "is a folder, not a configuration file") from None
-    except UnicodeDecodeError as exc:
-        raise ConfigError(str(path), "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(str(path), "", f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise ConfigError(str(path), "", f"cannot read: {exc.strerror}") from None
+    return read_toml(path, ConfigError, "configuration file")
 
 
 def _tool_table(data: dict[str, Any], path: Path) -> dict[str, Any] | None:

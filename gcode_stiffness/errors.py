@@ -58,17 +58,15 @@ class NCProgramError(GCodeStiffnessError):
 
 
 @dataclass(eq=False)
-class MachineSpecError(GCodeStiffnessError):
-    """A bad machine specification file.
-
-    Rendered ``m.toml: struts.length_max_mm[3]: must exceed length_min_mm``.
+class KeyedFileError(GCodeStiffnessError):
+    """A bad value in a keyed file (TOML), rendered ``file: key.path[i]: reason``.
 
     Parameters
     ----------
     path : str or None
-        The machine file (``None`` for a spec built in code).
+        The file (``None`` for data built in code).
     key : str
-        Dotted TOML key path, with ``[i]`` for array elements (empty when the file as a whole is at fault).
+        Dotted key path, with ``[i]`` for array elements (empty when the file as a whole is at fault).
     reason : str
         What is wrong.
     """
@@ -83,6 +81,17 @@ class MachineSpecError(GCodeStiffnessError):
     def __str__(self) -> str:
         where = f"{self.key}: " if self.key else ""
         return f"{_display_path(self.path)}: {where}{self.reason}"
+
+
+class MachineSpecError(KeyedFileError):
+    """A bad machine specification file.
+
+    Rendered ``m.toml: struts.length_max_mm[3]: must exceed length_min_mm``.
+    """
+
+
+class ConfigError(KeyedFileError):
+    """A bad configuration file, rendered ``pyproject.toml: tool.gcode-stiffness.min_margin: must be a number``."""
 
 
 @dataclass(eq=False)
@@ -132,3 +141,32 @@ class UsageError(GCodeStiffnessError):
 
 class NotYetImplementedError(GCodeStiffnessError):
     """A capability that is planned but not built yet (named, so nobody mistakes it for a result)."""
+
+
+def read_toml(path: str | PathLike[str], error: type[KeyedFileError], what: str = "file") -> dict:
+    """Parse a TOML file, turning every way it can fail into ``error(path, "", reason)``.
+
+    Parameters
+    ----------
+    path : path-like
+    error : KeyedFileError subclass
+        The error to raise (``MachineSpecError``, ``ConfigError``).
+    what : str
+        What the file should be, for the message about a folder ("machine file", ...).
+    """
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    try:
+        return tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise error(str(p), "", "file not found") from None
+    except IsADirectoryError:
+        raise error(str(p), "", f"is a folder, not a {what}") from None
+    except UnicodeDecodeError as exc:
+        raise error(str(p), "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(str(p), "", f"not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise error(str(p), "", f"cannot read: {exc.strerror}") from None

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -31,7 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from gcode_stiffness.errors import MachineSpecError
+from gcode_stiffness.errors import MachineSpecError, read_toml
 from gcode_stiffness.units import N_PER_MM_PER_N_PER_M, RAD_PER_DEG
 
 Array = NDArray[np.float64]
@@ -298,18 +297,7 @@ def load_machine(path: str | PathLike[str]) -> MachineSpec:
         Naming the file, the key path and the reason, for anything wrong with the file.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise MachineSpecError(str(path), "", "file not found") from None
-    except IsADirectoryError:
-        raise MachineSpecError(str(path), "", "is a folder, not a machine file") from None
-    except UnicodeDecodeError as exc:
-        raise MachineSpecError(str(path), "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise MachineSpecError(str(path), "", f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise MachineSpecError(str(path), "", f"cannot read: {exc.strerror}") from None
+    data = read_toml(path, MachineSpecError, "machine file")
     return machine_from_dict(data, source=str(path))
 
 
