@@ -184,8 +184,15 @@ def run_tasks(
     # forkserver: workers do not inherit the parent's threads (numpy's kernels use some), which fork would copy
     # in an undefined state
     context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=min(n, len(tasks)), mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=min(n, len(tasks)), mp_context=context, initializer=_one_thread) as pool:
         return list(pool.map(fn, tasks, chunksize=max(1, len(tasks) // (4 * n))))
+
+
+def _one_thread() -> None:
+    """Pool workers run their kernels on one thread: the pool already has a process per core."""
+    from gcode_stiffness.machine.chunks import THREADS_ENV
+
+    os.environ[THREADS_ENV] = "1"
 
 
 def _run_dask(fn: Callable[[Any], Any], tasks: Sequence[Any], address: str) -> list[Any]:

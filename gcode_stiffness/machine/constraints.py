@@ -55,8 +55,6 @@ O. Masory and J. Wang, "Workspace evaluation of Stewart platforms", Advanced Rob
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from itertools import combinations
 
@@ -64,6 +62,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gcode_stiffness.frames import as_poses
+from gcode_stiffness.machine.chunks import run_chunks
 from gcode_stiffness.machine.kinematics import StrutState
 from gcode_stiffness.machine.spec import MachineSpec
 
@@ -240,13 +239,7 @@ def evaluate_constraints(
             reachable[sel] = True
             which[sel] = 0
 
-    nworkers = min(workers or min(os.cpu_count() or 1, 8), len(tasks))
-    if nworkers <= 1:
-        for sel in tasks:
-            run(sel)
-    else:
-        with ThreadPoolExecutor(nworkers) as pool:
-            list(pool.map(run, tasks))
+    run_chunks(run, tasks, workers)
 
     if state is not None:
         if np.shape(state.lengths) != (n, 6):

@@ -44,8 +44,6 @@ Singular or ill-conditioned poses give NaN and ``valid = False``, never an excep
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -54,6 +52,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gcode_stiffness.errors import GCodeStiffnessError
 from gcode_stiffness.frames import as_poses
+from gcode_stiffness.machine.chunks import run_chunks
 from gcode_stiffness.machine.spec import MachineSpec
 
 Array = NDArray[np.float64]
@@ -234,13 +233,7 @@ def tip_stiffness(
                 c, ok, lens, ks = _kernel(machine, p[sel], length, truss)
             compliance[sel], valid[sel], lengths[sel], kstrut[sel] = c, ok, lens, ks
 
-        nworkers = min(workers or min(os.cpu_count() or 1, 8), len(tasks))
-        if nworkers <= 1:
-            for sel in tasks:
-                run(sel)
-        else:
-            with ThreadPoolExecutor(nworkers) as pool:
-                list(pool.map(run, tasks))
+        run_chunks(run, tasks, workers)
     return TipStiffness(compliance, valid, lengths, kstrut, model)
 
 
