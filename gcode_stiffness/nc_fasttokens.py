@@ -254,16 +254,22 @@ def _plain_tokens(lines: Sequence[str]):
     letter_pos = kept_pos[let_idx]
     letter_line = kept_line[let_idx]
     # At most one G, M, F, S and T word per line (pygcode's block check; see _ONCE).
+    # A repeat is the same letter twice in a row among that letter's occurrences, on one line.
     once = _ONCE_SLOT[raw[letter_pos]]
-    sel = once >= 0
-    repeated = np.bincount(letter_line[sel] * 5 + once[sel], minlength=5 * n).reshape(n, 5).max(axis=1) > 1
-    plain &= ~repeated
+    for slot in range(len(_ONCE)):
+        lines_of = letter_line[once == slot]
+        plain[lines_of[1:][lines_of[1:] == lines_of[:-1]]] = False
     numbers = np.where(isnum, raw, np.uint8(32)).tobytes().split()
     if not plain.all():
         letter_ok = plain[letter_line]
         letter_pos = letter_pos[letter_ok]
         letter_line = letter_line[letter_ok]
-        numbers = list(compress(numbers, plain[kept_line[s]].tolist()))
+        drop = np.flatnonzero(~plain[kept_line[s]])
+        if drop.size * 20 < len(numbers):  # a few odd lines: delete their numbers in place
+            for i in drop[::-1].tolist():
+                del numbers[i]
+        else:
+            numbers = list(compress(numbers, plain[kept_line[s]].tolist()))
     letters = list(_UPPER[raw[letter_pos]].tobytes().decode("ascii"))
     columns = (letter_pos - line_start[letter_line] + 1).tolist()
     counts = np.bincount(letter_line, minlength=n)
@@ -315,7 +321,8 @@ def tokenize_lines_fast(lines: Sequence[str], first_line: int = 1) -> list[Block
         bounds = np.zeros(idx.size + 1, dtype=np.int64)
         np.cumsum(counts[idx], out=bounds[1:])
         b = bounds.tolist()
-        word_tuples = list(map(tuple, map(words.__getitem__, map(slice, b[:-1], b[1:]))))
+        # Slices of a tuple are tuples: one allocation per line.
+        word_tuples = list(map(tuple(words).__getitem__, map(slice, b[:-1], b[1:])))
         idx_list = idx.tolist()
         k = len(idx_list)
         blocks = list(map(_new_block, repeat(Block, k)))
