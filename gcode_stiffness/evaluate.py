@@ -391,15 +391,14 @@ def evaluate(
     dirs = load_directions(load, poses, tangent, machine)
     tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
 
-    k_load = np.full(n, np.nan)
-    k_min = np.full(n, np.nan)
-    lengths = np.full((n, 6), np.nan)
-    valid = np.zeros(n, dtype=bool)
-    margins = np.full((len(CONSTRAINT_KINDS), n), np.nan)
-    columns = {
-        name: np.full(n, np.nan)
-        for name in ("theta_base_max_deg", "theta_platform_max_deg", "min_strut_distance_mm", "condition_number")
-    }
+    # every chunk writes every entry of its rows, so the arrays need no fill
+    k_load = np.empty(n)
+    k_min = np.empty(n)
+    lengths = np.empty((n, 6))
+    valid = np.empty(n, dtype=bool)
+    margins = np.empty((len(CONSTRAINT_KINDS), n))
+    columns = {name: np.empty(n) for name in ("theta_base_max_deg", "theta_platform_max_deg", "condition_number")}
+    columns["min_strut_distance_mm"] = np.full(n, np.nan)  # stays NaN when no pair is checked
     # The raw constraint values are kept only at steps that break a constraint (for the violation report):
     # a million-step program needs its margins, not 25 values per step.
     bad_steps: list[np.ndarray] = []
@@ -477,9 +476,10 @@ def _tangent_in_machine(toolpath: Toolpath, rot: Array, previous: Array | None =
     a zero-length move inside a cut is loaded like the cut, never like the rapid that brought the tool there.
     """
     t = np.array(toolpath.tangent, dtype=float)
-    rows = ~toolpath.in_machine_frame
-    t[rows] = t[rows] @ rot.T
-    own = np.all(np.isfinite(t), axis=1)
+    if not np.array_equal(rot, np.eye(3)):  # a placement with a yaw turns the placement-frame tangents
+        rows = ~toolpath.in_machine_frame
+        t[rows] = t[rows] @ rot.T
+    own = np.isfinite(t).all(axis=1)
     source = own & toolpath.cutting
     if own.all() or (not source.any() and previous is None):
         return t
