@@ -306,42 +306,48 @@ def tokenize_lines_fast(lines: Sequence[str], first_line: int = 1) -> list[Block
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        out: list[Block | None] = [None] * n
         plain_list = plain.tolist()
-        if not all(plain_list):
-            for i in compress(range(n), map(operator.not_, plain_list)):
-                out[i] = _tokenize_general(lines[i], first_line + i)
+        odd = [] if all(plain_list) else list(compress(range(n), map(operator.not_, plain_list)))
+        odd_blocks = [_tokenize_general(lines[i], first_line + i) for i in odd]
         values = list(map(float, numbers))
-        n_words = len(letters)
-        words = list(map(_new_word, repeat(Word, n_words)))
+        words = tuple(map(_new_word, repeat(Word, len(letters))))
         _exhaust(map(_set_letter, words, letters))
         _exhaust(map(_set_value, words, values))
         _exhaust(map(_set_column, words, columns))
-        idx = np.flatnonzero(plain)
-        bounds = np.zeros(idx.size + 1, dtype=np.int64)
-        np.cumsum(counts[idx], out=bounds[1:])
+        k = n - len(odd)
+        bounds = np.zeros(k + 1, dtype=np.int64)
+        np.cumsum(counts[plain] if odd else counts, out=bounds[1:])
         b = bounds.tolist()
         # Slices of a tuple are tuples: one allocation per line.
-        word_tuples = list(map(tuple(words).__getitem__, map(slice, b[:-1], b[1:])))
-        idx_list = idx.tolist()
-        k = len(idx_list)
+        word_tuples = list(map(words.__getitem__, map(slice, b[:-1], b[1:])))
+        few = len(odd) * 16 < n  # then delete and insert the odd lines in place (C-level moves)
+        if not odd:
+            plain_lines: Sequence[str] = lines
+            numbers_of_line: Sequence[int] = range(first_line, first_line + n)
+        elif few:
+            plain_lines = list(lines)
+            numbers_of_line = list(range(first_line, first_line + n))
+            for i in reversed(odd):
+                del plain_lines[i]
+                del numbers_of_line[i]
+        else:
+            idx_list = np.flatnonzero(plain).tolist()
+            plain_lines = list(map(lines.__getitem__, idx_list))
+            numbers_of_line = [first_line + i for i in idx_list]
         blocks = list(map(_new_block, repeat(Block, k)))
-        plain_lines = list(map(lines.__getitem__, idx_list)) if k < n else list(lines)
-        columns_of_block = (
-            range(first_line + idx_list[0], first_line + idx_list[0] + k)
-            if k == n
-            else [first_line + i for i in idx_list],
-            plain_lines,
-            word_tuples,
-            repeat(()),
-            repeat(False),
-            repeat(False),
-        )
+        columns_of_block = (numbers_of_line, plain_lines, word_tuples, repeat(()), repeat(False), repeat(False))
         for setter, column in zip(_block_setters, columns_of_block, strict=True):
             _exhaust(map(setter, blocks, column))
-        if k == n:
+        if not odd:
             return blocks
+        if few:
+            for i, block in zip(odd, odd_blocks, strict=True):
+                blocks.insert(i, block)
+            return blocks
+        out: list[Block | None] = [None] * n
         for i, block in zip(idx_list, blocks, strict=True):
+            out[i] = block
+        for i, block in zip(odd, odd_blocks, strict=True):
             out[i] = block
         return out
     finally:

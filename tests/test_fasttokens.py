@@ -154,3 +154,16 @@ def test_generated_word_lines(text):
 def test_arbitrary_text_never_raises_and_never_disagrees(text):
     lines = text.splitlines() or [text]
     check_lines(lines)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.sampled_from(["G1 X1", "(c) G0 Y2", "#1=2", "G90 G21", "", "N5 X1.5", "% ", "/G1 Z-1", "é", "G1 X1 ; x"]),
+        max_size=60,
+    ),
+    st.integers(1, 10**6),
+)
+def test_batch_equals_per_line_on_mixed_batches(lines, first):
+    """The batch path assembles plain, odd and None lines back in order, whatever their mix."""
+    assert tokenize_lines_fast(lines, first) == [tokenize_line_fast(t, first + i) for i, t in enumerate(lines)]
