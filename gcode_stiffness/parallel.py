@@ -205,6 +205,7 @@ def _run_dask(fn: Callable[[Any], Any], tasks: Sequence[Any], address: str) -> l
     except (OSError, TimeoutError) as exc:
         raise UsageError("--dask", f"cannot reach the scheduler at {address}: {exc}") from None
     try:
+        client.run(_one_thread)  # a worker per core already: kernels on one thread each
         futures = client.map(fn, list(tasks), pure=False)
         return client.gather(futures)
     finally:
