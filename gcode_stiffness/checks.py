@@ -396,6 +396,7 @@ def check_program(
     load=None,
     model: str = "truss",
     step_mm: float = 1.0,
+    text: str | None = None,
 ) -> ProgramCheck:
     """Evaluate one program and judge it; a program that cannot be read gives ``status == "error"``.
 
@@ -413,6 +414,8 @@ def check_program(
     model : {"truss", "rigid"}
     step_mm : float
         Largest interpolation step [mm].
+    text : str, optional
+        The program's text, when it travels as data (a worker process or host); ``program`` then only names it.
     """
     from gcode_stiffness import pipeline
 
@@ -420,7 +423,7 @@ def check_program(
     path = str(program)
     try:
         run = pipeline.analyse_program(
-            program, machine, options, placement=placement, load=load, model=model, step_mm=step_mm
+            program, machine, options, placement=placement, load=load, model=model, step_mm=step_mm, text=text
         )
     except NCProgramError as exc:
         return ProgramCheck(

@@ -113,33 +113,47 @@ def make_tasks(programs: Sequence[str | os.PathLike[str]], machine, options, **s
     return tasks
 
 
+def _machine_of(task: ProgramTask):
+    from gcode_stiffness.machine.spec import machine_from_dict
+
+    return machine_from_dict(task.machine, source=task.machine_source)
+
+
+def _options_of(task: ProgramTask):
+    from gcode_stiffness.pipeline import ReaderOptions
+
+    return ReaderOptions(task.work_offsets, task.tools, task.rapid_mm_per_min)
+
+
 def analyse_task(task: ProgramTask) -> ProgramResult:
     """Evaluate one task (runs in a worker: top-level, picklable, no access to the client's files)."""
-    from gcode_stiffness.evaluate import evaluate
-    from gcode_stiffness.machine.spec import machine_from_dict
-    from gcode_stiffness.ncprogram import read_program
-    from gcode_stiffness.pipeline import ReaderOptions
-    from gcode_stiffness.toolpath import interpolate
+    from gcode_stiffness.pipeline import analyse_program
 
     try:
-        machine = machine_from_dict(task.machine, source=task.machine_source)
-        # a trailing newline keeps a one-line program from being taken for a file name on the worker
-        moves = read_program(
-            task.text if task.text.endswith("\n") else task.text + "\n",
-            name=task.name,
-            work_offsets=task.work_offsets or None,
-            tools=task.tools,
-            rapid_mm_per_min=task.rapid_mm_per_min,
-        )
-        path = interpolate(moves, step_mm=task.step_mm, chord_tol_mm=task.chord_tol_mm)
-        options = ReaderOptions(task.work_offsets, task.tools, task.rapid_mm_per_min)
-        where = task.placement if task.placement is not None else options.g54_placement()
-        ev = evaluate(
-            path, machine, where, load=task.load, model=task.model, force_N=task.force_N, all_pairs=task.all_pairs
-        )
+        run = analyse_program(
+            task.name, _machine_of(task), _options_of(task), placement=task.placement, load=task.load,
+            model=task.model, force_N=task.force_N, step_mm=task.step_mm, chord_tol_mm=task.chord_tol_mm,
+            all_pairs=task.all_pairs, text=task.text,
+        )  # fmt: skip
     except GCodeStiffnessError as exc:
         return ProgramResult(task.name, None, error=str(exc))
-    return ProgramResult(task.name, ev.summary, moves=len(moves), placement=where)
+    ev = run.evaluation
+    return ProgramResult(task.name, ev.summary, moves=len(run.moves), placement=ev.placement)
+
+
+def check_task(job: tuple[ProgramTask, Any]):
+    """Check one task against thresholds: ``job = (task, Thresholds)`` → ``checks.ProgramCheck``."""
+    from gcode_stiffness import checks
+
+    task, thresholds = job
+    try:
+        machine = _machine_of(task)
+    except GCodeStiffnessError as exc:
+        return checks.ProgramCheck(task.name, "error", error=str(exc))
+    return checks.check_program(
+        task.name, machine, thresholds, _options_of(task), placement=task.placement, load=task.load,
+        model=task.model, step_mm=task.step_mm, text=task.text,
+    )  # fmt: skip
 
 
 def default_workers() -> int:

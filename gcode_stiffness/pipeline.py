@@ -91,16 +91,25 @@ def read_toolpath(
     step_mm: float = 1.0,
     chord_tol_mm: float = 0.01,
     tokenizer: str = "auto",
+    text: str | None = None,
 ) -> ProgramRun:
-    """Read and interpolate a program (raises :class:`~gcode_stiffness.errors.NCProgramError` for bad NC)."""
+    """Read and interpolate a program (raises :class:`~gcode_stiffness.errors.NCProgramError` for bad NC).
+
+    With ``text`` the program is that text (``program`` only names it in messages); otherwise it is read from
+    the file ``program``.
+    """
     from gcode_stiffness import ncprogram
     from gcode_stiffness.errors import UsageError
 
     path = Path(program)
-    if not path.is_file():
+    if text is None and not path.is_file():
         raise UsageError("PROGRAM", f"no such file: {str(program)!r}")
+    # text given: the program travels as data (a worker on another host); a trailing newline keeps a
+    # one-line program from being taken for a file name
+    source = path if text is None else (text if text.endswith("\n") else text + "\n")
     moves = ncprogram.read_program(
-        path,
+        source,
+        name=str(program),
         work_offsets=options.work_offsets or None,
         tools=options.tools,
         rapid_mm_per_min=options.rapid_mm_per_min,
@@ -122,13 +131,15 @@ def analyse_program(
     step_mm: float = 1.0,
     chord_tol_mm: float = 0.01,
     all_pairs: bool = False,
+    text: str | None = None,
 ) -> ProgramRun:
     """Read, interpolate and evaluate a program on a machine.
 
     ``placement`` overrides the program's G54 (``--offset``); by default the G54 of ``options`` places it.
+    ``text``: the program's text, when it travels as data (see :func:`read_toolpath`).
     """
     options = options or reader_options(machine)
-    run = read_toolpath(program, options, step_mm=step_mm, chord_tol_mm=chord_tol_mm)
+    run = read_toolpath(program, options, step_mm=step_mm, chord_tol_mm=chord_tol_mm, text=text)
     where = placement if placement is not None else options.g54_placement()
     evaluation = evaluate(run.toolpath, machine, where, load=load, model=model, force_N=force_N, all_pairs=all_pairs)
     return ProgramRun(run.path, run.moves, run.toolpath, options, evaluation)

@@ -81,3 +81,22 @@ def test_analyse_several_programs_cli(capsys, programs):
     assert [r["program"] for r in rows] == [str(p) for p in programs]
     assert "error" in rows[3] and rows[0]["reachable"] is True
     assert err.count("\n") == 1 and err.startswith(f"{programs[3]}:3:")
+
+
+def test_check_on_a_pool_equals_serial(capsys, programs, tmp_path):
+    """check --workers 2 gives the serial report (timings aside), including the unreadable and missing programs."""
+    missing = tmp_path / "missing.nc"
+    argv = ["check", *map(str, programs), str(missing), "--machine", str(MACHINES / "ingersoll-nist.toml"),
+            "--offset", "0,0,700", "--min-stiffness", "45000", "--format", "json", "--no-config"]  # fmt: skip
+    reports = []
+    for workers in ("1", "2"):
+        code = main([*argv, "--workers", workers])
+        out, _ = capsys.readouterr()
+        report = json.loads(out)
+        for p in report["programs"]:
+            p.pop("seconds", None)
+        reports.append((code, report))
+    assert reports[0] == reports[1]
+    assert reports[0][0] == 2
+    statuses = [p["status"] for p in reports[0][1]["programs"]]
+    assert statuses[3] == "error" and statuses[-1] == "error" and "pass" in statuses

@@ -79,6 +79,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--github", action="store_true", help="also print GitHub Actions annotations (::error file=...,line=...::)"
     )
+    parser.add_argument(
+        "--workers", type=int, metavar="N", help="check the programs in N local processes (default: all cores)"
+    )
+    parser.add_argument("--dask", metavar="ADDRESS", help="check the programs on a dask.distributed scheduler")
     parser.set_defaults(run=run)
 
 
@@ -177,9 +181,14 @@ def run(args: argparse.Namespace) -> int:
             sys.stderr.write(f"\r\033[K[{i + 1}/{n}] {path}"[:200])
             sys.stderr.flush()
 
-    report = checks.check_programs(
-        args.programs, machine, thresholds, options, progress=progress, settings=settings, **evaluation
-    )
+    if args.workers is not None and args.workers < 1:
+        raise UsageError("--workers", f"must be at least 1, got {args.workers}")
+    if len(args.programs) > 1 and (args.workers != 1 or args.dask):
+        report = _check_in_parallel(args, machine, thresholds, options, settings, evaluation)
+    else:
+        report = checks.check_programs(
+            args.programs, machine, thresholds, options, progress=progress, settings=settings, **evaluation
+        )
     if live and not getattr(args, "verbose", False):
         sys.stderr.write("\r\033[K")
     inputs = [*args.programs, machine_path]
@@ -199,6 +208,39 @@ def run(args: argparse.Namespace) -> int:
     if body:
         emit(body, args.output, force=args.force, inputs=inputs)
     return checks.exit_code(report)
+
+
+def _check_in_parallel(args, machine, thresholds, options, settings, evaluation):
+    """One task per program on a process pool (``--workers``) or Dask (``--dask``); the report in program order.
+
+    Programs travel as text; one that cannot be read is reported as an error for that program only.
+    """
+    from pathlib import Path
+
+    from gcode_stiffness import checks
+    from gcode_stiffness.parallel import ProgramTask, check_task, run_tasks
+
+    jobs, results = [], {}
+    for i, program in enumerate(args.programs):
+        try:
+            text = Path(program).read_text(encoding="utf-8", errors="replace")
+        except FileNotFoundError:  # the serial path's wording
+            results[i] = checks.ProgramCheck(str(program), "error", error=f"{program}: no such file: {str(program)!r}")
+            continue
+        except OSError as exc:
+            results[i] = checks.ProgramCheck(str(program), "error", error=f"{program}: cannot read: {exc.strerror}")
+            continue
+        task = ProgramTask(
+            name=str(program), text=text, machine=machine.raw, machine_source=machine.source or machine.name,
+            work_offsets=dict(options.work_offsets), tools=options.tools, rapid_mm_per_min=options.rapid_mm_per_min,
+            placement=evaluation["placement"], load=evaluation["load"], model=evaluation["model"],
+            step_mm=evaluation["step_mm"],
+        )  # fmt: skip
+        jobs.append((i, (task, thresholds)))
+    for (i, _), result in zip(jobs, run_tasks(check_task, [j for _, j in jobs], workers=args.workers,
+                                               dask_address=args.dask), strict=True):  # fmt: skip
+        results[i] = result
+    return checks.CheckReport([results[i] for i in range(len(args.programs))], thresholds, machine.name, settings)
 
 
 def _check_targets(args: argparse.Namespace) -> None:
