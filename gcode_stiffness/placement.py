@@ -65,6 +65,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -543,6 +544,8 @@ def evaluate_candidates(
     chunk_poses: int = CHUNK_POSES,
     all_pairs: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    runner: Callable[[Callable[[Any], Any], list[Any]], list[Any]] | None = None,
+    batches: int = 1,
 ) -> CandidateStats:
     """Evaluate stiffness and reachability of a tool path at C candidate placements, batched.
 
@@ -563,6 +566,14 @@ def evaluate_candidates(
         At most this many poses (candidates × steps) per kernel call; whole candidates per chunk.
     progress : callable, optional
         Called as ``progress(done, total)`` candidates after each chunk.
+    runner : callable, optional
+        ``runner(fn, jobs) -> results in order`` (e.g. :func:`gcode_stiffness.parallel.run_tasks` bound to a
+        process pool or a Dask scheduler): the candidates are split into ``batches`` batches that travel as data
+        (tool path, machine TOML, candidates) to :func:`evaluate_candidates_job`. A candidate's statistics do
+        not depend on which batch it is in, so the result is identical to the serial one.
+    batches : int
+        Number of batches for ``runner``. Below :data:`RUNNER_MIN_POSES` candidate-steps the batch is evaluated
+        here: shipping it to other processes would cost more than it saves.
 
     Returns
     -------
@@ -573,6 +584,24 @@ def evaluate_candidates(
     nc, n = len(candidates), len(toolpath)
     if n == 0:
         raise ValueError("the tool path has no steps")
+    if runner is not None and nc > 1 and batches > 1 and nc * n >= RUNNER_MIN_POSES:
+        size = -(-nc // int(batches))
+        yaw = None if step_yaw is None else np.broadcast_to(np.asarray(step_yaw, dtype=float), (nc, n))
+        jobs = [
+            (
+                toolpath, machine.raw, machine.source or machine.name,
+                candidates.take(np.arange(a, min(a + size, nc))), None if yaw is None else yaw[a : a + size],
+                objective, load, model, chunk_poses, all_pairs,
+            )
+            for a in range(0, nc, size)
+        ]  # fmt: skip
+        parts_stats = runner(evaluate_candidates_job, jobs)
+        out = parts_stats[0]
+        for part in parts_stats[1:]:
+            out = out.concat(part)
+        if progress is not None:
+            progress(nc, nc)
+        return out
     per = max(1, int(chunk_poses) // n)
     parts: list[dict[str, np.ndarray]] = []
     yaw2d = None if step_yaw is None else np.broadcast_to(np.asarray(step_yaw, dtype=float), (nc, n))
@@ -598,6 +627,22 @@ def evaluate_candidates(
         merged["unreachable_steps"] = np.zeros(0, dtype=np.int64)
         merged["weakest_line"] = np.zeros(0, dtype=np.int64)
     return CandidateStats(candidates, **merged)
+
+
+#: Candidate-steps below which :func:`evaluate_candidates` ignores its ``runner`` (about a second of work).
+RUNNER_MIN_POSES = 1_000_000
+
+
+def evaluate_candidates_job(job: tuple) -> CandidateStats:
+    """One batch of :func:`evaluate_candidates` in a worker: everything arrives as data (no files)."""
+    from gcode_stiffness.machine.spec import machine_from_dict
+
+    toolpath, machine_raw, source, candidates, step_yaw, objective, load, model, chunk_poses, all_pairs = job
+    machine = machine_from_dict(machine_raw, source=source)
+    return evaluate_candidates(
+        toolpath, machine, candidates, objective=objective, load=load, model=model, step_yaw=step_yaw,
+        chunk_poses=chunk_poses, all_pairs=all_pairs,
+    )  # fmt: skip
 
 
 # ------------------------------------------------------------------------------------------- grid
@@ -871,6 +916,8 @@ def search(
     popsize: int = 8,
     yaw_candidates: int = 20,
     progress: Callable[[int, int], None] | None = None,
+    runner: Callable[[Callable[[Any], Any], list[Any]], list[Any]] | None = None,
+    batches: int = 1,
 ) -> SearchResult:
     """Rank candidate placements and refine the best (module docstring).
 
@@ -881,6 +928,9 @@ def search(
         :mod:`gcode_stiffness.placement_yaw` builds on the winner): the candidates are ranked at their own
         yaw, the best ``yaw_candidates`` of them are tried at every spindle yaw of :func:`yaw_values`, and the
         refinement searches ψ too (within ``±yaw_step``).
+    runner, batches
+        Run the candidate evaluations (not the refinement's small populations) on a process pool or Dask
+        (:func:`evaluate_candidates`).
     starts : int
         Refine the best ``starts`` candidates (0: no refinement).
     radius : float
@@ -903,7 +953,8 @@ def search(
         if not is_three_axis(toolpath):
             raise ValueError("--yaw auto/per-step needs a 3-axis program (A = B = 0 on every step)")
     kw = {"objective": objective, "load": load, "model": model}
-    stats = evaluate_candidates(toolpath, machine, candidates, progress=progress, **kw)
+    spread = {"runner": runner, "batches": batches}
+    stats = evaluate_candidates(toolpath, machine, candidates, progress=progress, **kw, **spread)
     evaluated = len(stats)
     if searching_yaw:
         # yaw costs a factor of len(yaws): spend it on the candidates that rank best at their own yaw
@@ -911,7 +962,7 @@ def search(
         yaws = yaw_values(yaw_range, yaw_step)
         turned = stats.candidates.take(top).with_yaws(yaws)
         keep = np.flatnonzero(np.tile(yaws, top.size) != 0)  # yaw 0 rows were just evaluated
-        extra = evaluate_candidates(toolpath, machine, turned.take(keep), **kw)
+        extra = evaluate_candidates(toolpath, machine, turned.take(keep), **kw, **spread)
         evaluated += len(extra)
         stats = stats.concat(extra)
     order = stats.order()

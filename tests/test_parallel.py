@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from gcode_stiffness.cli import main
@@ -100,3 +101,30 @@ def test_check_on_a_pool_equals_serial(capsys, programs, tmp_path):
     assert reports[0][0] == 2
     statuses = [p["status"] for p in reports[0][1]["programs"]]
     assert statuses[3] == "error" and statuses[-1] == "error" and "pass" in statuses
+
+
+def test_placement_batches_on_a_pool_and_dask_equal_serial(ingersoll, monkeypatch):
+    """Issue 11: candidate batches as the unit of work for place; the ranking is bit-for-bit the serial one."""
+    import functools
+
+    from gcode_stiffness import placement as pl
+    from gcode_stiffness.ncprogram import read_program
+    from gcode_stiffness.toolpath import interpolate
+
+    monkeypatch.setattr(pl, "RUNNER_MIN_POSES", 1)  # ship even this small search
+    toolpath = interpolate(read_program(CASE), step_mm=5.0)
+    rng = np.random.default_rng(5)
+    cands = pl.Candidates.of(np.column_stack([rng.uniform(-150, 150, (40, 2)), rng.uniform(300, 1300, 40)]))
+    serial = pl.evaluate_candidates(toolpath, ingersoll, cands)
+    pooled = pl.evaluate_candidates(
+        toolpath, ingersoll, cands, runner=functools.partial(run_tasks, workers=2), batches=7
+    )
+    assert repr(pooled.to_frame().to_dict("list")) == repr(serial.to_frame().to_dict("list"))
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None,
+                                  host="127.0.0.1") as cluster:  # fmt: skip
+        on_dask = pl.evaluate_candidates(
+            toolpath, ingersoll, cands,
+            runner=functools.partial(run_tasks, dask_address=cluster.scheduler_address), batches=5,
+        )  # fmt: skip
+    assert repr(on_dask.to_frame().to_dict("list")) == repr(serial.to_frame().to_dict("list"))

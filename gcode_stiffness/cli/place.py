@@ -83,6 +83,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", metavar="FILE", help="also write the result as JSON")
     parser.add_argument("-o", "--output", metavar="FILE", help="write to FILE instead of standard output")
     parser.add_argument("--force", action="store_true", help="overwrite existing output files")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="evaluate candidate batches in N local processes (default: all cores; searches under a million "
+        "candidate-steps run in this process)",
+    )
+    parser.add_argument("--dask", metavar="ADDRESS", help="evaluate candidate batches on a dask.distributed scheduler")
     parser.set_defaults(run=run)
 
 
@@ -230,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
         maxiter=maxiter,
         yaw_candidates=yaw_candidates,
         progress=progress if live else None,
+        **_spread(args),
     )
     profile = None
     if args.yaw == "per-step":
@@ -406,3 +415,20 @@ def _table(info: dict, frame: pd.DataFrame) -> str:
     for note in info["notes"]:
         lines.append(f"note: {note}")
     return "\n".join(lines) + "\n"
+
+
+def _spread(args: argparse.Namespace) -> dict:
+    """``runner``/``batches`` for :func:`placement.search` from ``--workers`` and ``--dask`` (empty: serial)."""
+    import functools
+
+    from gcode_stiffness.parallel import default_workers, run_tasks
+
+    if args.workers is not None and args.workers < 1:
+        raise UsageError("--workers", f"must be at least 1, got {args.workers}")
+    if args.dask:
+        runner = functools.partial(run_tasks, dask_address=args.dask)
+        return {"runner": runner, "batches": 4 * default_workers()}
+    workers = default_workers() if args.workers is None else args.workers
+    if workers == 1:
+        return {}
+    return {"runner": functools.partial(run_tasks, workers=workers), "batches": 4 * workers}
