@@ -174,6 +174,8 @@ for _letters, _kind in (("ABCDFHIJKPQRSUVWXYZ", 1), ("GM", 2), ("LT", 3), ("N", 
 _ONCE_SLOT = np.full(256, -1, dtype=np.int64)
 for _i, _c in enumerate("GMFST"):
     _ONCE_SLOT[ord(_c)] = _ONCE_SLOT[ord(_c.lower())] = _i
+# bytes.translate table keeping digits, "." and "-" and blanking everything else (splits out the numbers).
+_NUMBERS_ONLY = bytes(c if chr(c) in "0123456789.-" else 32 for c in range(256))
 _UPPER = np.arange(256, dtype=np.uint8)
 _UPPER[ord("a") : ord("z") + 1] -= 32
 
@@ -193,7 +195,8 @@ def _plain_tokens(lines: Sequence[str]):
     if joined.count("\n") != n:  # a "line" with a newline inside: leave such lines to the strict path
         lines = ["#" if "\n" in t else t for t in lines]
         joined = "\n".join(lines) + "\n"
-    raw = np.frombuffer(joined.encode("ascii"), dtype=np.uint8)
+    encoded = joined.encode("ascii")
+    raw = np.frombuffer(encoded, dtype=np.uint8)
     cls = _CLASS[raw]
     nl_pos = np.flatnonzero(cls == _NL)
     line_start = np.empty(n, dtype=np.int64)
@@ -223,7 +226,6 @@ def _plain_tokens(lines: Sequence[str]):
     bad_kept = is_let & ~after
     s = np.flatnonzero(rs)
     e = np.flatnonzero(re_)
-    kept_line = np.cumsum(c == _NL, dtype=np.int32)
     prev_is_let = np.zeros(s.size, dtype=bool)
     has_prev = s > 0
     prev_is_let[has_prev] = is_let[s[has_prev] - 1]
@@ -247,29 +249,31 @@ def _plain_tokens(lines: Sequence[str]):
     run_bad |= (kind == 2) & (n_pt == 1) & ((c[e - 1] != _PT) | (c[s] == _PT))
     plain = np.ones(n, dtype=bool)
     plain[np.searchsorted(nl_pos, np.flatnonzero(bad))] = False
-    plain[kept_line[bad_kept]] = False
-    plain[kept_line[s[run_bad]]] = False
+    # Line of a kept position: the number of newlines before it (few lookups, except for the letters).
+    plain[np.searchsorted(nl_pos, kept_pos[bad_kept])] = False
+    plain[np.searchsorted(nl_pos, kept_pos[s[run_bad]])] = False
     # Tokens of the plain lines.
     let_idx = np.flatnonzero(is_let)
     letter_pos = kept_pos[let_idx]
-    letter_line = kept_line[let_idx]
+    letter_line = np.searchsorted(nl_pos, letter_pos)
     # At most one G, M, F, S and T word per line (pygcode's block check; see _ONCE).
     # A repeat is the same letter twice in a row among that letter's occurrences, on one line.
     once = _ONCE_SLOT[raw[letter_pos]]
     for slot in range(len(_ONCE)):
         lines_of = letter_line[once == slot]
         plain[lines_of[1:][lines_of[1:] == lines_of[:-1]]] = False
-    numbers = np.where(isnum, raw, np.uint8(32)).tobytes().split()
+    numbers = encoded.translate(_NUMBERS_ONLY).split()
     if not plain.all():
         letter_ok = plain[letter_line]
         letter_pos = letter_pos[letter_ok]
         letter_line = letter_line[letter_ok]
-        drop = np.flatnonzero(~plain[kept_line[s]])
+        run_plain = plain[np.searchsorted(nl_pos, kept_pos[s])]
+        drop = np.flatnonzero(~run_plain)
         if drop.size * 20 < len(numbers):  # a few odd lines: delete their numbers in place
             for i in drop[::-1].tolist():
                 del numbers[i]
         else:
-            numbers = list(compress(numbers, plain[kept_line[s]].tolist()))
+            numbers = list(compress(numbers, run_plain.tolist()))
     letters = list(_UPPER[raw[letter_pos]].tobytes().decode("ascii"))
     columns = (letter_pos - line_start[letter_line] + 1).tolist()
     counts = np.bincount(letter_line, minlength=n)
