@@ -267,13 +267,15 @@ def _plain_tokens(lines: Sequence[str]):
         letter_ok = plain[letter_line]
         letter_pos = letter_pos[letter_ok]
         letter_line = letter_line[letter_ok]
-        run_plain = plain[np.searchsorted(nl_pos, kept_pos[s])]
-        drop = np.flatnonzero(~run_plain)
-        if drop.size * 20 < len(numbers):  # a few odd lines: delete their numbers in place
-            for i in drop[::-1].tolist():
-                del numbers[i]
+        odd = np.flatnonzero(~plain)
+        if odd.size * 20 < n:  # a few odd lines: delete their numbers in place (runs are in line order)
+            run_pos = kept_pos[s]
+            lo = np.searchsorted(run_pos, line_start[odd]).tolist()
+            hi = np.searchsorted(run_pos, nl_pos[odd]).tolist()
+            for a, z in zip(reversed(lo), reversed(hi), strict=True):
+                del numbers[a:z]
         else:
-            numbers = list(compress(numbers, run_plain.tolist()))
+            numbers = list(compress(numbers, plain[np.searchsorted(nl_pos, kept_pos[s])].tolist()))
     letters = list(_UPPER[raw[letter_pos]].tobytes().decode("ascii"))
     columns = (letter_pos - line_start[letter_line] + 1).tolist()
     counts = np.bincount(letter_line, minlength=n)

@@ -167,3 +167,11 @@ def test_arbitrary_text_never_raises_and_never_disagrees(text):
 def test_batch_equals_per_line_on_mixed_batches(lines, first):
     """The batch path assembles plain, odd and None lines back in order, whatever their mix."""
     assert tokenize_lines_fast(lines, first) == [tokenize_line_fast(t, first + i) for i, t in enumerate(lines)]
+
+
+@pytest.mark.parametrize("odd_at", [[0], [999], [0, 500, 999], list(range(0, 1000, 7))])
+def test_batch_with_few_and_many_odd_lines(odd_at):
+    lines = [f"G1 X{i}.5 Y-{i % 13}" for i in range(1000)]
+    for i in odd_at:
+        lines[i] = "(comment) G0 Z5" if i % 2 else "#1=2"
+    assert tokenize_lines_fast(lines, 3) == [tokenize_line_fast(t, 3 + i) for i, t in enumerate(lines)]
