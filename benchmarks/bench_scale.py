@@ -1,4 +1,5 @@
-"""Scale-out: speed-up over serial for 200 programs, on this machine's cores and on a Dask LocalCluster (issue 11).
+"""Scale-out: speed-up over serial for 200 programs and a 2,000-candidate placement, on this machine's cores and on a
+Dask LocalCluster (issue 11).
 
 Each program is the sample case study's contour cut 20 times, with its own offset baked in as a G10 L2 G54 (so all
 200 differ). The
@@ -26,9 +27,52 @@ from gcode_stiffness.parallel import analyse_task, make_tasks, run_tasks  # noqa
 from gcode_stiffness.pipeline import reader_options  # noqa: E402
 
 
+def placement_scaling(machine, cpus: int, n_candidates: int) -> list[tuple]:
+    """A 2,000-candidate placement (rigid model, the case study at 1 mm steps): batches on a pool and on Dask."""
+    import functools
+
+    import numpy as np
+
+    from gcode_stiffness import placement as pl
+    from gcode_stiffness.ncprogram import read_program
+    from gcode_stiffness.toolpath import interpolate
+
+    toolpath = interpolate(read_program(REPO / "samples" / "case-study" / "planar-path.nc"), step_mm=1.0)
+    rng = np.random.default_rng(0)
+    xyz = np.column_stack([rng.uniform(-200, 200, (n_candidates, 2)), rng.uniform(300, 1300, n_candidates)])
+    cands = pl.Candidates.of(xyz)
+    print(f"placement: {n_candidates:,} candidates x {len(toolpath):,} steps")
+    t0 = time.perf_counter()
+    serial = pl.evaluate_candidates(toolpath, machine, cands)
+    t_serial = time.perf_counter() - t0
+    print(f"  serial:        {t_serial:6.1f} s")
+    want = repr(serial.to_frame().to_dict("list"))
+    rows = []
+    runners = [("pool", cpus, functools.partial(run_tasks, workers=cpus))]
+    try:
+        from distributed import LocalCluster
+
+        cluster = LocalCluster(n_workers=cpus, threads_per_worker=1, dashboard_address=None, host="127.0.0.1")
+        runners.append(("dask", cpus, functools.partial(run_tasks, dask_address=cluster.scheduler_address)))
+    except ImportError:
+        cluster = None
+    for name, workers, runner in runners:
+        t0 = time.perf_counter()
+        got = pl.evaluate_candidates(toolpath, machine, cands, runner=runner, batches=4 * workers)
+        dt = time.perf_counter() - t0
+        same = repr(got.to_frame().to_dict("list")) == want
+        print(f"  {name} x{workers}:        {dt:6.1f} s  speed-up {t_serial / dt:4.2f}  efficiency "
+              f"{t_serial / dt / workers:4.0%}  identical: {same}")  # fmt: skip
+        rows.append((f"placement {name}", workers, dt, same, t_serial))
+    if cluster is not None:
+        cluster.close()
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--programs", type=int, default=200)
+    parser.add_argument("--candidates", type=int, default=2000)
     args = parser.parse_args()
     machine = load_machine(REPO / "samples" / "machines" / "ingersoll-nist.toml")
     base = (REPO / "samples" / "case-study" / "planar-path.nc").read_text()
@@ -55,7 +99,7 @@ def main() -> None:
         pooled = run_tasks(analyse_task, tasks, workers=workers)
         dt = time.perf_counter() - t0
         same = repr(pooled) == repr(serial)
-        rows.append(("pool", workers, dt, same))
+        rows.append(("programs pool", workers, dt, same, t_serial))
         print(f"pool x{workers}:         {dt:6.1f} s  speed-up {t_serial / dt:4.2f}  efficiency "
               f"{t_serial / dt / workers:4.0%}  identical: {same}")  # fmt: skip
     try:
@@ -66,7 +110,7 @@ def main() -> None:
             on_dask = run_tasks(analyse_task, tasks, dask_address=cluster.scheduler_address)
             dt = time.perf_counter() - t0
         same = repr(on_dask) == repr(serial)
-        rows.append(("dask", cpus, dt, same))
+        rows.append(("programs dask", cpus, dt, same, t_serial))
         print(f"dask x{cpus}:         {dt:6.1f} s  speed-up {t_serial / dt:4.2f}  efficiency "
               f"{t_serial / dt / cpus:4.0%}  identical: {same}")  # fmt: skip
     except ImportError:
@@ -74,9 +118,10 @@ def main() -> None:
     for p in paths:
         p.unlink()
     tmp.rmdir()
-    best = min(rows, key=lambda r: r[2])
-    print(f"headline: {len(tasks)} programs, best {best[0]} x{best[1]}: speed-up {t_serial / best[2]:.2f} over serial, "
-          f"efficiency {t_serial / best[2] / best[1]:.0%}")  # fmt: skip
+    place_rows = placement_scaling(machine, cpus, args.candidates)
+    rows += place_rows
+    summary = ", ".join(f"{name} x{w} {ts / dt:.2f}x ({ts / dt / w:.0%})" for name, w, dt, _, ts in rows)
+    print(f"headline: speed-up over serial (efficiency): {summary}; all identical: {all(r[3] for r in rows)}")
 
 
 if __name__ == "__main__":

@@ -87,8 +87,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--workers",
         type=int,
         metavar="N",
-        help="evaluate candidate batches in N local processes (default: all cores; searches under a million "
-        "candidate-steps run in this process)",
+        help="evaluate candidate batches in N local processes (default 1: this process, whose kernels already "
+        "use every core; measured faster here than a pool, see the README)",
     )
     parser.add_argument("--dask", metavar="ADDRESS", help="evaluate candidate batches on a dask.distributed scheduler")
     parser.set_defaults(run=run)
@@ -428,7 +428,9 @@ def _spread(args: argparse.Namespace) -> dict:
     if args.dask:
         runner = functools.partial(run_tasks, dask_address=args.dask)
         return {"runner": runner, "batches": 4 * default_workers()}
-    workers = default_workers() if args.workers is None else args.workers
+    # Default 1, not all cores: the placement kernels already run a thread per core, and on the 2-core machine
+    # this was measured a process pool slowed a 2,000-candidate search to 0.69x (benchmarks/bench_scale.py).
+    workers = 1 if args.workers is None else args.workers
     if workers == 1:
         return {}
     return {"runner": functools.partial(run_tasks, workers=workers), "batches": 4 * workers}
