@@ -297,9 +297,16 @@ def _stream(args: argparse.Namespace, machine, options, settings: dict) -> Repor
     last_ev: list[Evaluation] = []
     moves = [0]
 
+    live = sys.stderr.isatty() and not getattr(args, "quiet", False)
+
     def frames():
         for offset, ev in stream_evaluations(args.program, machine, options, **settings):
             builder.add(ev, offset)
+            if live:  # a one-line progress display, only on a terminal
+                sys.stderr.write(
+                    f"\ranalyse: {offset + len(ev.toolpath):,} steps, NC line {int(ev.toolpath.line[-1]):,}\033[K"
+                )
+                sys.stderr.flush()
             moves[0] = int(ev.toolpath.move_index[-1]) + 1
             if not last_ev:
                 last_ev.append(ev)
@@ -322,6 +329,8 @@ def _stream(args: argparse.Namespace, machine, options, settings: dict) -> Repor
     else:
         for _ in frames():
             pass
+    if live:
+        sys.stderr.write("\r\033[K")
     first = last_ev[0] if last_ev else None
     where = settings["placement"] if settings["placement"] is not None else options.g54_placement()
     return Report(

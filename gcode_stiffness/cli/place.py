@@ -37,6 +37,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Search work offsets (G54) for the placement where every step of the program is reachable and the "
             "machine is stiffest; print the ranking and the winner as a G10 L2 P1 line."
         ),
+        epilog=(
+            "examples:\n"
+            "  gcode-stiffness place samples/case-study/planar-path.nc --machine samples/machines/ingersoll-nist.toml "
+            "--candidates samples/placement/case-study.csv\n"
+            "  gcode-stiffness place samples/case-study/planar-path.nc --machine samples/machines/ingersoll-nist.toml "
+            "--grid --grid-z 700:1200:100 --objective min-std --margin 0.2 --yaw auto --seed 1 --json place.json"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("program", metavar="PROGRAM", help="NC program file (G-code)")
     parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")

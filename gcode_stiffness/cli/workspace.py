@@ -51,9 +51,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "a set: the dexterous volume), by Masory & Wang's slices or by voxels, and parameter studies."
         ),
         epilog=(
-            f"constraint kinds: {', '.join(CONSTRAINT_KINDS)} ('paper' = all but singularity). "
-            f"sweep keys: {'; '.join(f'{k}: {v}' for k, v in SWEEP_KEYS.items())}."
+            f"constraint kinds: {', '.join(CONSTRAINT_KINDS)} ('paper' = all but singularity).\n"
+            f"sweep keys: {'; '.join(f'{k}: {v}' for k, v in SWEEP_KEYS.items())}.\n\n"
+            "examples:\n"
+            "  gcode-stiffness workspace --machine samples/machines/masory-normalized.toml\n"
+            "  gcode-stiffness workspace --machine samples/machines/masory-normalized.toml --orientation 10,10,10 "
+            "--format json\n"
+            "  gcode-stiffness workspace --machine samples/machines/masory-normalized-nominal.toml --constraints paper "
+            "--sweep joint_angle=20:60:5"
         ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--machine", required=True, metavar="FILE", help="machine file (TOML)")
     parser.add_argument(
