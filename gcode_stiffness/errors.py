@@ -170,3 +170,5 @@ def read_toml(path: str | PathLike[str], error: type[KeyedFileError], what: str 
         raise error(str(p), "", f"not valid TOML: {exc}") from None
     except OSError as exc:
         raise error(str(p), "", f"cannot read: {exc.strerror}") from None
+    except ValueError:  # a NUL byte in the path
+        raise error(repr(str(p)), "", "not a valid file name") from None

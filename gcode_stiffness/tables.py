@@ -61,6 +61,8 @@ def read_numeric_csv(
         raise DataFileError(str(path), None, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
         raise DataFileError(str(path), None, f"cannot read: {exc.strerror}") from None
+    except ValueError:  # a NUL byte in the path
+        raise DataFileError(repr(str(path)), None, "not a valid file name") from None
 
     rows: list[tuple[int, list[str]]] = []
     try:

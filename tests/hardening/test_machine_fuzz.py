@@ -102,3 +102,41 @@ def test_nan_and_inf_in_a_machine_file_are_named(tmp_path):
         path.write_text(tomli_w.dumps(data))
         with pytest.raises(GCodeStiffnessError, match=r"geometry\.base_joints\[2\]\[1\]: must be finite"):
             load_machine(path)
+
+
+TABLE1_TEXT = (MACHINES.parent / "measurements" / "clinton1996-table1.csv").read_text()
+
+
+@settings(max_examples=200, deadline=2000)
+@given(cuts=st.lists(st.tuples(st.integers(0, len(TABLE1_TEXT)), st.integers(0, 20), st.text(max_size=6)), max_size=4))
+def test_mutated_measurement_files_raise_only_data_file_errors(tmp_path_factory, cuts):
+    """The measurements loader on Table 1's file with random splices: a result or a DataFileError naming a line."""
+    from gcode_stiffness.errors import DataFileError
+    from gcode_stiffness.measurements import load_measurements
+
+    text = TABLE1_TEXT
+    for at, drop, insert in cuts:
+        text = text[:at] + insert + text[at + drop :]
+    path = tmp_path_factory.mktemp("meas") / "m.csv"
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    try:
+        load_measurements(path)
+    except DataFileError as exc:
+        assert str(exc).startswith(str(path)) and "\n" not in str(exc)
+
+
+@settings(max_examples=200, deadline=2000)
+@given(text=st.text(max_size=200))
+def test_offsets_and_tool_tables_raise_only_our_errors(tmp_path_factory, text):
+    from gcode_stiffness.errors import GCodeStiffnessError
+    from gcode_stiffness.ncprogram import load_offsets_file, load_tool_table
+
+    folder = tmp_path_factory.mktemp("tables")
+    for name, load in (("o.toml", load_offsets_file), ("o.var", load_offsets_file), ("t.tbl", load_tool_table),
+                       ("t.csv", load_tool_table)):  # fmt: skip
+        path = folder / name
+        path.write_text(text, encoding="utf-8", errors="surrogatepass")
+        try:
+            load(path)
+        except GCodeStiffnessError as exc:
+            assert "\n" not in str(exc)
