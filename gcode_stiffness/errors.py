@@ -9,6 +9,7 @@ print it as it is. Validity of a *pose* (out of reach, singular) is data, not an
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from os import PathLike
 
@@ -143,6 +144,41 @@ class NotYetImplementedError(GCodeStiffnessError):
     """A capability that is planned but not built yet (named, so nobody mistakes it for a result)."""
 
 
+def read_text(
+    path: str | PathLike[str],
+    fail: Callable[[str], GCodeStiffnessError],
+    what: str = "file",
+    encoding: str = "utf-8",
+    errors: str = "strict",
+) -> str:
+    """Read a text file, turning every way it can fail into ``fail(reason)`` (one of our errors).
+
+    Parameters
+    ----------
+    path : path-like
+    fail : callable
+        Builds the error from a reason, e.g. ``lambda why: DataFileError(path, None, why)``.
+    what : str
+        What the file should be, for the message about a folder ("machine file", "CSV file", ...).
+    encoding, errors : str
+        As for :meth:`pathlib.Path.read_text` (``utf-8-sig`` drops a spreadsheet's BOM).
+    """
+    from pathlib import Path
+
+    try:
+        return Path(path).read_text(encoding=encoding, errors=errors)
+    except FileNotFoundError:
+        raise fail("file not found") from None
+    except IsADirectoryError:
+        raise fail(f"is a folder, not a {what}") from None
+    except UnicodeDecodeError as exc:
+        raise fail(f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise fail(f"cannot read: {exc.strerror}") from None
+    except ValueError:  # a NUL byte in the name
+        raise fail("not a valid file name (it contains a NUL byte)") from None
+
+
 def read_toml(path: str | PathLike[str], error: type[KeyedFileError], what: str = "file") -> dict:
     """Parse a TOML file, turning every way it can fail into ``error(path, "", reason)``.
 
@@ -155,20 +191,9 @@ def read_toml(path: str | PathLike[str], error: type[KeyedFileError], what: str 
         What the file should be, for the message about a folder ("machine file", ...).
     """
     import tomllib
-    from pathlib import Path
 
-    p = Path(path)
+    text = read_text(path, lambda why: error(str(path), "", why), what)
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise error(str(p), "", "file not found") from None
-    except IsADirectoryError:
-        raise error(str(p), "", f"is a folder, not a {what}") from None
-    except UnicodeDecodeError as exc:
-        raise error(str(p), "", f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise error(str(p), "", f"not valid TOML: {exc}") from None
-    except OSError as exc:
-        raise error(str(p), "", f"cannot read: {exc.strerror}") from None
-    except ValueError:  # a NUL byte in the path
-        raise error(repr(str(p)), "", "not a valid file name") from None
+        raise error(str(path), "", f"not valid TOML: {exc}") from None

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from gcode_stiffness.errors import DataFileError
+from gcode_stiffness.errors import DataFileError, read_text
 from gcode_stiffness.units import RAD_PER_DEG
 
 Array = NDArray[np.float64]
@@ -130,16 +130,8 @@ def load_measurements(path: str | PathLike[str]) -> Measurements:
         stiffness, a zero load direction, or a row with no measurement, naming the line.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")  # a BOM from spreadsheet exports is not a column name
-    except FileNotFoundError:
-        raise DataFileError(str(path), None, "file not found") from None
-    except IsADirectoryError:
-        raise DataFileError(str(path), None, "is a folder, not a measurements file") from None
-    except UnicodeDecodeError as exc:
-        raise DataFileError(str(path), None, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise DataFileError(str(path), None, f"cannot read: {exc.strerror}") from None
+    # a BOM from spreadsheet exports is not a column name
+    text = read_text(path, lambda why: DataFileError(str(path), None, why), "measurements file", encoding="utf-8-sig")
     return measurements_from_text(text, source=str(path))
 
 

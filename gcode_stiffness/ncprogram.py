@@ -70,7 +70,7 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from gcode_stiffness.errors import DataFileError, NCProgramError
+from gcode_stiffness.errors import DataFileError, NCProgramError, read_text
 from gcode_stiffness.moves import MoveTable
 from gcode_stiffness.nc_blocks import Block, Word
 from gcode_stiffness.nc_interp_scan import ScanError, scan_line
@@ -403,6 +403,8 @@ def load_offsets_file(path, *, units: str = "mm") -> dict[str, tuple[float, ...]
         raw = p.read_bytes()
     except OSError as exc:
         raise DataFileError(path, None, f"cannot read: {exc.strerror}") from None
+    except ValueError:  # a NUL byte in the name
+        raise DataFileError(repr(str(path)), None, "not a valid file name (it contains a NUL byte)") from None
     if p.suffix.lower() == ".var":
         scale = {"mm": 1.0, "inch": 25.4}.get(units)
         if scale is None:
@@ -462,10 +464,7 @@ def load_tool_table(path, *, units: str = "mm") -> dict[int, Tool]:
         Naming the file, the row and the problem.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise DataFileError(path, None, f"cannot read: {exc.strerror}") from None
+    text = read_text(path, lambda why: DataFileError(path, None, why), "tool table", errors="replace")
     tools: dict[int, Tool] = {}
     if p.suffix.lower() == ".csv":
         rows = list(csv.reader(text.splitlines()))

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from gcode_stiffness.errors import DataFileError
+from gcode_stiffness.errors import DataFileError, read_text
 
 
 def read_numeric_csv(
@@ -51,18 +51,7 @@ def read_numeric_csv(
     """
     path = Path(path)
     defaults = defaults or {}
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataFileError(str(path), None, "file not found") from None
-    except IsADirectoryError:
-        raise DataFileError(str(path), None, "is a folder, not a CSV file") from None
-    except UnicodeDecodeError as exc:
-        raise DataFileError(str(path), None, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise DataFileError(str(path), None, f"cannot read: {exc.strerror}") from None
-    except ValueError:  # a NUL byte in the path
-        raise DataFileError(repr(str(path)), None, "not a valid file name") from None
+    text = read_text(path, lambda why: DataFileError(str(path), None, why), "CSV file", encoding="utf-8-sig")
 
     rows: list[tuple[int, list[str]]] = []
     try:

@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from gcode_stiffness.errors import DataFileError, GCodeStiffnessError, UsageError
+from gcode_stiffness.errors import DataFileError, GCodeStiffnessError, UsageError, read_text
 from gcode_stiffness.frames import rotation_matrix
 from gcode_stiffness.units import MM_PER_INCH, RAD_PER_DEG
 
@@ -197,16 +197,7 @@ def _resolve(value: str, ini: IniFile | None, path, line: int) -> str:
 
 
 def _read_text(path: str | PathLike[str]) -> str:
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise DataFileError(str(path), None, "file not found") from None
-    except IsADirectoryError:
-        raise DataFileError(str(path), None, "is a folder") from None
-    except UnicodeDecodeError as exc:
-        raise DataFileError(str(path), None, f"not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-    except OSError as exc:
-        raise DataFileError(str(path), None, f"cannot read: {exc.strerror}") from None
+    return read_text(path, lambda why: DataFileError(str(path), None, why))
 
 
 # ------------------------------------------------------------------------------------------------ import
