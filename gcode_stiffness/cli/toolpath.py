@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
-from gcode_stiffness.cli.common import add_output_option, write_atomic
+from gcode_stiffness.cli.common import add_output_option, parse_positive, write_atomic
 from gcode_stiffness.errors import NotYetImplementedError, UsageError
 from gcode_stiffness.toolpath import COLUMNS, Toolpath, iter_interpolate
 from gcode_stiffness.units import DEG_PER_RAD, RAD_PER_DEG
@@ -61,16 +60,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(run=run)
 
 
-def _positive(option: str, text: str, what: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise UsageError(option, f"expected {what}, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise UsageError(option, f"must be a positive number, got {text!r}")
-    return value
-
-
 def _reader_options(args: argparse.Namespace) -> dict:
     """Work offsets, tools and rapid rate for the reader, from --machine, --offsets, --tools, --rapid."""
     from gcode_stiffness import ncprogram
@@ -91,7 +80,7 @@ def _reader_options(args: argparse.Namespace) -> dict:
     if args.offsets is not None:
         offsets.update(ncprogram.load_offsets_file(args.offsets))
     if args.rapid is not None:
-        rapid = _positive("--rapid", args.rapid, "a rate in mm/min")
+        rapid = parse_positive("--rapid", args.rapid, "a rate in mm/min")
     options: dict = {"work_offsets": offsets or None, "tools": None}
     if rapid is not None:
         options["rapid_mm_per_min"] = rapid
@@ -185,10 +174,10 @@ def _write(out, paths: Iterator[Toolpath], fmt: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    step = _positive("--step", args.step, "a length in mm")
-    chord_tol = _positive("--chord-tol", args.chord_tol, "a length in mm")
+    step = parse_positive("--step", args.step, "a length in mm")
+    chord_tol = parse_positive("--chord-tol", args.chord_tol, "a length in mm")
     if args.rapid is not None:
-        _positive("--rapid", args.rapid, "a rate in mm/min")
+        parse_positive("--rapid", args.rapid, "a rate in mm/min")
     # Open everything (and fail on bad input) before the first byte is written.
     paths = _paths(args, step, chord_tol)
     first = next(paths, None)
