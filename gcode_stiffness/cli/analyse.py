@@ -379,16 +379,12 @@ def _write_parquet_chunks(path: str, frames) -> None:
 
 
 def _write_html(path: str, run: ProgramRun, machine) -> None:
-    try:
-        from gcode_stiffness.output.html_report import write_html_report
-    except ImportError:
-        raise NotYetImplementedError("--html: HTML reports are not built yet (issue 7)") from None
+    from gcode_stiffness.output.html_report import write_html_report
+
     write_html_report(path, evaluation=run.evaluation, machine=machine, program_run=run)
 
 
 def _write_rerun(path: str, run: ProgramRun, machine, spawn: bool) -> None:
-    try:
-        from gcode_stiffness.output.rerun_log import write_rerun
-    except ImportError:
-        raise NotYetImplementedError("--rerun: rerun recordings are not built yet (issue 7)") from None
+    from gcode_stiffness.output.rerun_log import write_rerun
+
     write_rerun(path, run.evaluation, machine, spawn=spawn)

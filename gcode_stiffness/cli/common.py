@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from gcode_stiffness.atomic import write_via_temp
-from gcode_stiffness.errors import NotYetImplementedError, UsageError
+from gcode_stiffness.errors import UsageError
 
 FORMATS = ("table", "csv", "json")
 
@@ -112,15 +112,6 @@ def emit(
         sys.stdout.flush()
     else:
         write_atomic(output, lambda h: h.write(text), force=force, inputs=inputs)
-
-
-def not_yet(name: str, issue: int) -> Callable[[argparse.Namespace], int]:
-    """A ``run`` for a subcommand that is planned but not built yet."""
-
-    def run(args: argparse.Namespace) -> int:
-        raise NotYetImplementedError(f"gcode-stiffness {name}: not yet implemented (issue {issue})")
-
-    return run
 
 
 def finite_or_nan(values: np.ndarray) -> np.ndarray:

@@ -24,12 +24,9 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
-
 from gcode_stiffness.cli.common import add_output_option, parse_positive, write_atomic
-from gcode_stiffness.errors import NotYetImplementedError, UsageError
+from gcode_stiffness.errors import UsageError
 from gcode_stiffness.toolpath import COLUMNS, Toolpath, iter_interpolate
-from gcode_stiffness.units import DEG_PER_RAD, RAD_PER_DEG
 
 #: Digits written for floats (0.1 µm on a 10 m travel).
 FLOAT_DIGITS = 10
@@ -61,61 +58,41 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _reader_options(args: argparse.Namespace) -> dict:
-    """Work offsets, tools and rapid rate for the reader, from --machine, --offsets, --tools, --rapid."""
-    from gcode_stiffness import ncprogram
+    """Work offsets, tools and rapid rate for the reader, from --machine, --offsets, --tools, --rapid.
 
-    offsets: dict[str, tuple[float, ...]] = {}
-    rapid = None
-    if args.machine is not None:
-        try:
-            from gcode_stiffness.machine.spec import load_machine
-        except ImportError:
-            raise NotYetImplementedError("--machine: machine files cannot be read yet (issue 2)") from None
-        spec = load_machine(args.machine)
-        rapid = spec.rapid_mm_per_min
-        # The machine file stores [mm, rad]; the reader takes [mm, deg] like the offsets files.
-        for name, values in spec.work_offsets.items():
-            v = list(values)
-            offsets[name] = tuple(v[:3] + [a * DEG_PER_RAD for a in v[3:]])
-    if args.offsets is not None:
-        offsets.update(ncprogram.load_offsets_file(args.offsets))
-    if args.rapid is not None:
-        rapid = parse_positive("--rapid", args.rapid, "a rate in mm/min")
-    options: dict = {"work_offsets": offsets or None, "tools": None}
-    if rapid is not None:
-        options["rapid_mm_per_min"] = rapid
-    if args.tools is not None:
-        options["tools"] = ncprogram.load_tool_table(args.tools)
-    return options
+    The same gathering as every other command (:func:`gcode_stiffness.pipeline.reader_options`); without a machine
+    and without ``--rapid`` the reader's own default rapid rate applies.
+    """
+    from gcode_stiffness.machine.spec import load_machine
+    from gcode_stiffness.pipeline import reader_options
+
+    machine = load_machine(args.machine) if args.machine is not None else None
+    rapid = parse_positive("--rapid", args.rapid, "a rate in mm/min") if args.rapid is not None else None
+    got = reader_options(machine, offsets_file=args.offsets, tools_file=args.tools, rapid_mm_per_min=rapid)
+    return {
+        "work_offsets": got.work_offsets or None,
+        "tools": got.tools,
+        "rapid_mm_per_min": got.rapid_mm_per_min,
+    }
 
 
-def _in_machine_frame(paths: Iterator[Toolpath], g54: np.ndarray) -> Iterator[Toolpath]:
-    """Add the G54 offset [mm, rad] to the placement-frame rows (per axis, LinuxCNC's work offsets)."""
+def _in_machine_frame(paths: Iterator[Toolpath], placement) -> Iterator[Toolpath]:
+    """Place the placement-frame rows with the program's G54 (per axis, LinuxCNC's work offsets)."""
     for path in paths:
-        if np.any(g54 != 0):
-            poses = path.poses.copy()
-            poses[~path.in_machine_frame] += g54
-            path = dataclasses.replace(path, poses=poses)
-        yield path
+        yield dataclasses.replace(path, poses=placement.apply(path)) if len(path) else path
 
 
 def _paths(args: argparse.Namespace, step: float, chord_tol: float) -> Iterator[Toolpath]:
-    try:
-        from gcode_stiffness import ncprogram
+    from gcode_stiffness import ncprogram
 
-        ncprogram.iter_move_chunks  # noqa: B018 - fail here, not mid-output, when the reader is missing
-    except (ImportError, AttributeError):
-        raise NotYetImplementedError("gcode-stiffness toolpath: the NC reader is not available yet (issue 4)") from None
     program = Path(args.program)
     if not program.is_file():
         raise UsageError("PROGRAM", f"no such file: {args.program!r}")
     options = _reader_options(args)
     chunks = ncprogram.iter_move_chunks(program, chunk_moves=CHUNK_MOVES, **options)
-    g54 = np.zeros(6)
-    given = (options["work_offsets"] or {}).get("G54")
-    if given is not None:
-        g54[: len(given)] = given
-        g54[3:] *= RAD_PER_DEG
+    from gcode_stiffness.pipeline import ReaderOptions
+
+    g54 = ReaderOptions(options["work_offsets"] or {}).g54_placement()
     return _in_machine_frame(_guarded(iter_interpolate(chunks, step_mm=step, chord_tol_mm=chord_tol)), g54)
 
 
