@@ -150,6 +150,18 @@ def _write(out, paths: Iterator[Toolpath], fmt: str) -> int:
     return offset
 
 
+def _with_progress(paths: Iterator[Toolpath]) -> Iterator[Toolpath]:
+    """A one-line progress display on the terminal while the chunks go to a file."""
+    done = 0
+    for path in paths:
+        done += len(path)
+        if len(path):
+            sys.stderr.write(f"\rtoolpath: {done:,} steps, NC line {int(path.line[-1]):,}\033[K")
+            sys.stderr.flush()
+        yield path
+    sys.stderr.write("\r\033[K")
+
+
 def run(args: argparse.Namespace) -> int:
     step = parse_positive("--step", args.step, "a length in mm")
     chord_tol = parse_positive("--chord-tol", args.chord_tol, "a length in mm")
@@ -157,6 +169,8 @@ def run(args: argparse.Namespace) -> int:
         parse_positive("--rapid", args.rapid, "a rate in mm/min")
     # Open everything (and fail on bad input) before the first byte is written.
     paths = _paths(args, step, chord_tol)
+    if sys.stderr.isatty() and not getattr(args, "quiet", False) and args.output not in (None, "-"):
+        paths = _with_progress(paths)
     first = next(paths, None)
     chained = _chain(first, paths)
     if args.output is None or args.output == "-":
