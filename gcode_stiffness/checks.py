@@ -43,6 +43,7 @@ from typing import Any, Literal
 import numpy as np
 
 from gcode_stiffness.errors import GCodeStiffnessError, NCProgramError
+from gcode_stiffness.evaluate import runs_of
 
 Status = Literal["pass", "fail", "error"]
 
@@ -290,15 +291,6 @@ def exit_code(report: CheckReport) -> int:
 # ------------------------------------------------------------------------------------------- checking
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Inclusive (start, end) index pairs of the runs of True."""
-    if not mask.any():
-        return []
-    padded = np.concatenate([[False], mask, [False]])
-    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-
-
 def check_evaluation(evaluation, thresholds: Thresholds) -> list[CheckViolation]:
     """The violations of one evaluated program, ordered by first step (module docstring)."""
     from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS
@@ -327,7 +319,7 @@ def check_evaluation(evaluation, thresholds: Thresholds) -> list[CheckViolation]
         margin = np.asarray(evaluation.constraints.get(f"margin_{kind}", np.full(line.size, np.nan)), dtype=float)
         with np.errstate(invalid="ignore"):
             low = (margin >= 0) & (margin < limit)
-        for a, b in _runs(low):
+        for a, b in runs_of(low):
             out.append(
                 CheckViolation(
                     "margin",
@@ -346,7 +338,7 @@ def check_evaluation(evaluation, thresholds: Thresholds) -> list[CheckViolation]
         with np.errstate(invalid="ignore"):
             soft = np.asarray(evaluation.toolpath.cutting) & evaluation.reachable & np.isfinite(k)
             soft &= k < thresholds.min_stiffness
-        for a, b in _runs(soft):
+        for a, b in runs_of(soft):
             out.append(
                 CheckViolation(
                     "stiffness",

@@ -546,7 +546,7 @@ def _normalise(v: Array) -> Array:
 # ------------------------------------------------------------------------------------------- violations
 
 
-def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+def runs_of(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     """Inclusive (start, end) index pairs of the runs of True in a boolean array."""
     if not mask.any():
         return []
@@ -596,10 +596,10 @@ def find_violations(
             continue
         with np.errstate(invalid="ignore"):
             bad = m < 0
-        for a, b in _runs(bad):
+        for a, b in runs_of(bad):
             out.append(_violation(kind, a, b, line, machine, values, all_pairs))
     invalid = ~stiffness_valid & np.all([margins[k] >= 0 for k in CONSTRAINT_KINDS if k in margins], axis=0)
-    for a, b in _runs(invalid):
+    for a, b in runs_of(invalid):
         out.append(
             Violation("stiffness", int(line[a]), int(line[b]), a, b, b - a + 1, math.nan, math.nan, "",
                       "no finite stiffness (singular pose or non-positive strut stiffness)")
