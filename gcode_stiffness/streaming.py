@@ -46,6 +46,17 @@ def _severity(v: Violation) -> float:
     return v.worst_value - v.limit
 
 
+def _line_minima(lines: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct lines and the smallest value of each."""
+    if not lines.size:
+        return lines.astype(np.int64), values.astype(float)
+    order = np.lexsort((values, lines))
+    lines, values = lines[order], values[order]
+    first = np.ones(lines.size, dtype=bool)
+    first[1:] = lines[1:] != lines[:-1]
+    return lines[first].astype(np.int64), values[first]
+
+
 class SummaryBuilder:
     """Fold per-chunk evaluations of one program into its :class:`Summary`."""
 
@@ -62,7 +73,8 @@ class SummaryBuilder:
         self.weakest_k_min = math.inf
         self.max_deflection = -math.inf
         self.time = 0.0
-        self.per_line: dict[int, float] = {}
+        self.lines = np.zeros(0, dtype=np.int64)  # NC lines with their lowest cutting stiffness so far
+        self.mins = np.zeros(0)
         self.violations: list[Violation] = []
 
     def add(self, ev: Evaluation, step_offset: int) -> None:
@@ -91,17 +103,14 @@ class SummaryBuilder:
             d = ev.deflection_um[cutting]
             if np.isfinite(d).any():
                 self.max_deflection = max(self.max_deflection, float(np.nanmax(d)))
-            lines = tp.line[cutting]
-            order = np.lexsort((k, lines))
-            first = np.ones(order.size, dtype=bool)
-            first[1:] = lines[order][1:] != lines[order][:-1]
-            for line, value in zip(lines[order][first].tolist(), k[order][first].tolist(), strict=True):
-                old = self.per_line.get(line)
-                if old is None or value < old:
-                    self.per_line[line] = value
-            if len(self.per_line) > 2 * _WEAKEST_KEEP:
-                keep = sorted(self.per_line.items(), key=lambda kv: kv[1])[:_WEAKEST_KEEP]
-                self.per_line = dict(keep)
+            # per-line minima of this chunk merged with those kept so far, in bulk (a line split over two chunks
+            # keeps its minimum)
+            self.lines, self.mins = _line_minima(
+                np.concatenate([self.lines, tp.line[cutting]]), np.concatenate([self.mins, k])
+            )
+            if self.lines.size > 2 * _WEAKEST_KEEP:
+                keep = np.argpartition(self.mins, _WEAKEST_KEEP)[:_WEAKEST_KEEP]
+                self.lines, self.mins = self.lines[keep], self.mins[keep]
         for v in s.violations:
             v = dataclasses.replace(v, first_step=v.first_step + step_offset, last_step=v.last_step + step_offset)
             merged = False
@@ -127,7 +136,8 @@ class SummaryBuilder:
     def result(self) -> Summary:
         """The program's summary (equal to :func:`evaluate`'s on the whole program)."""
         has = self.count > 0
-        weakest = sorted(self.per_line.items(), key=lambda kv: (kv[1], 0))[: self.n_weakest]
+        order = np.argsort(self.mins, kind="stable")[: self.n_weakest]
+        weakest = list(zip(self.lines[order].tolist(), self.mins[order].tolist(), strict=True))
         violations = sorted(self.violations, key=lambda v: (v.first_step, v.kind))
         return Summary(
             steps=self.steps,
