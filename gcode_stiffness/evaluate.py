@@ -52,7 +52,8 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from gcode_stiffness.frames import angles_from_rotation, rotation_matrix
-from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS, evaluate_constraints
+from gcode_stiffness.machine.chunks import map_chunks, shared_empty
+from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS, ConstraintSetup, chunk_constraints, strut_pairs
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model, tip_stiffness
 from gcode_stiffness.moves import MOTION_NAMES
@@ -63,8 +64,12 @@ Array = NDArray[np.float64]
 LoadMode = Literal["tangential", "x", "y", "z", "vector", "radial", "cutting"]
 LOAD_MODES = ("tangential", "x", "y", "z", "vector", "radial", "cutting")
 
-#: Steps per evaluation chunk: bounds the working memory of the kernels for very long programs.
-EVAL_CHUNK = 262_144
+#: Steps per evaluation task: a few thousand keep a chunk's working set in cache (2048–4096 measured
+#: fastest on the case study; 16384 was 20 % slower).
+EVAL_CHUNK = 4096
+#: From this many steps on, the evaluation is spread over forked processes (below, forking costs more than it
+#: saves).
+FORK_MIN_STEPS = 65_536
 
 
 # ------------------------------------------------------------------------------------------- inputs
@@ -391,55 +396,70 @@ def evaluate(
     dirs = load_directions(load, poses, tangent, machine)
     tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
 
-    # every chunk writes every entry of its rows, so the arrays need no fill
-    k_load = np.empty(n)
-    k_min = np.empty(n)
-    lengths = np.empty((n, 6))
-    valid = np.empty(n, dtype=bool)
-    margins = np.empty((len(CONSTRAINT_KINDS), n))
-    columns = {name: np.empty(n) for name in ("theta_base_max_deg", "theta_platform_max_deg", "condition_number")}
-    columns["min_strut_distance_mm"] = np.full(n, np.nan)  # stays NaN when no pair is checked
-    # The raw constraint values are kept only at steps that break a constraint (for the violation report):
-    # a million-step program needs its margins, not 25 values per step.
-    bad_steps: list[np.ndarray] = []
-    bad_values: dict[str, list[np.ndarray]] = {}
-    for start in range(0, n, EVAL_CHUNK):
+    # Long programs are split over forked processes (machine.chunks: threads scale poorly over cache-sized
+    # chunks), which write their rows straight into shared arrays. Every chunk writes every entry of its
+    # rows, so the arrays need no fill.
+    forked = n >= FORK_MIN_STEPS
+    empty = shared_empty if forked else np.empty
+    k_load = empty(n)
+    k_min = empty(n)
+    lengths = empty((n, 6))
+    valid = empty(n, dtype=bool)
+    margins = empty((len(CONSTRAINT_KINDS), n))
+    code = empty(n, dtype=np.int8)
+    reachable = empty(n, dtype=bool)
+    columns = {name: empty(n) for name in ("theta_base_max_deg", "theta_platform_max_deg", "condition_number")}
+    columns["min_strut_distance_mm"] = empty(n)  # stays NaN when no pair is checked
+    setup = ConstraintSetup.of(machine, strut_pairs(all_pairs))
+
+    def run(start: int) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
+        # One fused task per chunk: stiffness, constraints and every per-step column, in one thread and while
+        # the chunk is in cache (separate passes over million-step arrays cost as much as the kernels).
         sl = slice(start, min(start + EVAL_CHUNK, n))
-        ts = tip_stiffness(machine, poses[sl], model, tool_length=tl[sl])
+        p = poses[sl]
+        ts = tip_stiffness(machine, p, model, tool_length=tl[sl], workers=1)
         k_load[sl] = ts.along(dirs[sl])
         k_min[sl] = ts.weakest()
         lengths[sl] = ts.lengths
         valid[sl] = ts.valid
-        cr = evaluate_constraints(machine, poses[sl], all_pairs=all_pairs)
+        v, mg = chunk_constraints(setup, p)
+        stack = margins[:, sl]
         for i, kind in enumerate(CONSTRAINT_KINDS):
-            margins[i, sl] = cr.margins[kind]
-        v = cr.values
+            stack[i] = mg[kind]
         with np.errstate(invalid="ignore"):
             columns["theta_base_max_deg"][sl] = np.degrees(np.max(v["theta_base"], axis=1))
             columns["theta_platform_max_deg"][sl] = np.degrees(np.max(v["theta_platform"], axis=1))
-            if v["strut_distance"].shape[1]:
-                columns["min_strut_distance_mm"][sl] = np.min(v["strut_distance"], axis=1)
+            columns["min_strut_distance_mm"][sl] = (
+                np.min(v["strut_distance"], axis=1) if v["strut_distance"].shape[1] else np.nan
+            )
             columns["condition_number"][sl] = v["condition_number"]
-            bad = np.any(margins[:, sl] < 0, axis=0)
-        if bad.any():
-            rows = np.flatnonzero(bad)
-            bad_steps.append(rows + start)
-            for key, arr in v.items():
-                bad_values.setdefault(key, []).append(arr[rows])
-    finite = np.all(np.isfinite(poses), axis=1)
-    with np.errstate(invalid="ignore"):
-        constraints_ok = finite & np.all(margins >= 0, axis=0)
-    reachable = constraints_ok & valid
+            ok = np.all(stack >= 0, axis=0)
+        finite = np.isfinite(p).all(axis=1)
+        # binding: the smallest margin (an unevaluable NaN margin counts as the tightest, as in
+        # evaluate_constraints); a non-finite pose is "invalid_pose"; a pose that meets every constraint but
+        # has no stiffness is "stiffness"
+        c = np.argmin(np.where(np.isnan(stack), -np.inf, stack), axis=0)
+        c[~finite] = len(CONSTRAINT_KINDS)
+        c[ok & ~ts.valid] = len(CONSTRAINT_KINDS) + 1
+        code[sl] = c
+        reachable[sl] = ok & ts.valid
+        # The raw constraint values are kept only at steps that break a constraint (for the violation
+        # report): a million-step program needs its margins, not 25 values per step.
+        if ok.all():
+            return None
+        rows = np.flatnonzero(~ok)
+        return rows + start, {key: arr[rows] for key, arr in v.items()}
+
+    bad_parts = [
+        part for part in map_chunks(run, range(0, n, EVAL_CHUNK), processes=forked) if part is not None
+    ]
     names = np.array([*CONSTRAINT_KINDS, "invalid_pose", "stiffness"], dtype=object)
-    code = np.argmin(np.where(np.isnan(margins), np.inf, margins), axis=0) if n else np.zeros(0, dtype=np.int64)
-    code = np.where(finite, code, len(CONSTRAINT_KINDS))
-    code = np.where(constraints_ok & ~valid, len(CONSTRAINT_KINDS) + 1, code)
     binding = names[code]
     for i, kind in enumerate(CONSTRAINT_KINDS):
         columns[f"margin_{kind}"] = margins[i]
     sparse = SparseValues(
-        np.concatenate(bad_steps) if bad_steps else np.zeros(0, dtype=np.int64),
-        {k: np.concatenate(v) for k, v in bad_values.items()},
+        np.concatenate([part[0] for part in bad_parts]) if bad_parts else np.zeros(0, dtype=np.int64),
+        {key: np.concatenate([part[1][key] for part in bad_parts]) for key in (bad_parts[0][1] if bad_parts else {})},
     )
     with np.errstate(invalid="ignore", divide="ignore"):
         deflection = (force_N / k_load) * UM_PER_MM if force_N is not None else np.full(n, np.nan)

@@ -138,3 +138,27 @@ def test_frame_has_the_documented_columns(ingersoll):
     for i in range(1, 7):
         assert f"L{i}" in frame
     assert len(frame) == len(ev.toolpath)
+
+
+def test_evaluation_on_forked_processes_equals_the_serial_one(ingersoll, monkeypatch):
+    """Long programs are split over forked processes (machine.chunks); every per-step array, the sparse
+    violation values and the summary must be bit-for-bit those of the one-process run."""
+    import gcode_stiffness.evaluate as ev_mod
+    from gcode_stiffness.machine.chunks import can_fork
+
+    if not can_fork():
+        pytest.skip("forking needs Linux and a single-threaded process")
+    program = "G21 G90\nG0 X0 Y0 Z0\nG1 X50 F500\nG1 X1600\nG1 X0\nG3 X0 Y40 I0 J20\nG1 Y-30 Z-20\n"
+    tp = path_of(program, 0.5)
+    monkeypatch.setattr(ev_mod, "EVAL_CHUNK", 256)
+    monkeypatch.setattr(ev_mod, "FORK_MIN_STEPS", 10**12)
+    serial = evaluate(tp, ingersoll, Placement(0, 0, 900), force_N=500.0)
+    monkeypatch.setattr(ev_mod, "FORK_MIN_STEPS", 1)
+    monkeypatch.setenv("GCODE_STIFFNESS_THREADS", "2")
+    forked = evaluate(tp, ingersoll, Placement(0, 0, 900), force_N=500.0)
+    assert len(tp) > 4 * 256 and (~serial.reachable).any()
+    for name in ("poses", "load_dirs", "k_load", "k_min", "deflection_um", "lengths", "reachable", "binding"):
+        assert np.array_equal(getattr(forked, name), getattr(serial, name), equal_nan=name != "binding"), name
+    for key, values in serial.constraints.items():
+        assert np.array_equal(forked.constraints[key], values, equal_nan=True), key
+    assert repr(forked.summary) == repr(serial.summary)

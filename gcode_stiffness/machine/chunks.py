@@ -1,20 +1,39 @@
-"""Running a kernel over chunks of poses on a few threads.
+"""Running a kernel over chunks of poses on a few threads, or on forked processes.
 
 The kernels (stiffness, constraints) work on chunks of a few thousand poses with numpy, which releases the GIL
-for its array loops, so a thread per core speeds them up. How many threads: the ``workers`` argument, else the
-``GCODE_STIFFNESS_THREADS`` environment variable, else the CPU count (at most 8). Worker processes of a pool set
-the variable to 1, so processes × threads does not oversubscribe the cores. The chunking, not the thread count,
-fixes the order of the floating-point operations, so results do not depend on it.
+for its array loops, so a thread per core speeds them up when the arrays are large. How many threads: the
+``workers`` argument, else the ``GCODE_STIFFNESS_THREADS`` environment variable, else the CPU count (at most 8).
+Worker processes of a pool set the variable to 1, so processes × threads does not oversubscribe the cores. The
+chunking, not the thread count, fixes the order of the floating-point operations, so results do not depend on it.
+
+Threads pay for every hand-over of the GIL, and a kernel of many small array operations hands it over at
+every operation: on this project's 2-core machine, 2 threads over 4096-element arrays ran *slower* than one
+(0.75×; 1.3× at 16384, 2.3× at 65536 elements). Cache-sized chunks are what make the kernels fast on one core,
+so :func:`map_chunks` can instead fork worker processes, each running its share of the chunks on one core with
+no GIL to share; the outputs go to :func:`shared_empty` arrays (an anonymous shared mapping, written by the
+children in place) and each chunk's return value comes back pickled through a pipe. It forks only where that
+is safe: on Linux, from a process with no other thread (a lock held by another thread would stay locked in the
+child forever). A child that fails for any reason has its chunks run again by the parent, so an error surfaces
+there with its own traceback; an exception in the parent (Ctrl-C, SIGTERM) kills the children.
 """
 
 from __future__ import annotations
 
+import mmap
 import os
+import pickle
+import signal
+import sys
+import threading
+import traceback
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
+import numpy as np
+
 T = TypeVar("T")
+R = TypeVar("R")
 
 THREADS_ENV = "GCODE_STIFFNESS_THREADS"
 
@@ -38,3 +57,124 @@ def run_chunks(run: Callable[[T], None], tasks: Sequence[T], workers: int | None
         return
     with ThreadPoolExecutor(n) as pool:
         list(pool.map(run, tasks))
+
+
+def can_fork() -> bool:
+    """Whether :func:`map_chunks` may fork here: Linux, and no thread but this one."""
+    return sys.platform.startswith("linux") and hasattr(os, "fork") and threading.active_count() == 1
+
+
+def shared_empty(shape: int | tuple[int, ...], dtype: type | np.dtype = float) -> np.ndarray:
+    """An uninitialised array whose memory forked children share (their writes are seen here).
+
+    Parameters
+    ----------
+    shape : int or tuple of int
+    dtype : numpy dtype
+
+    Returns
+    -------
+    ndarray
+        Backed by an anonymous shared mapping, released with the array.
+    """
+    shape = (shape,) if isinstance(shape, int) else tuple(shape)
+    dt = np.dtype(dtype)
+    count = int(np.prod(shape, dtype=np.int64))
+    if count == 0:
+        return np.empty(shape, dtype=dt)
+    buf = mmap.mmap(-1, count * dt.itemsize)
+    return np.frombuffer(buf, dtype=dt, count=count).reshape(shape)
+
+
+def map_chunks(
+    run: Callable[[T], R], tasks: Sequence[T], workers: int | None = None, *, processes: bool = False
+) -> list[R]:
+    """``[run(t) for t in tasks]``, spread over :func:`kernel_threads` workers, results in task order.
+
+    Parameters
+    ----------
+    run : callable
+        Called once per task. With ``processes``, whatever it writes must go to :func:`shared_empty` arrays
+        (other writes stay in the child), and its return value must pickle.
+    tasks : sequence
+    workers : int, optional
+        Workers (default :func:`kernel_threads`).
+    processes : bool
+        Fork worker processes where :func:`can_fork` (module docstring); threads otherwise.
+
+    Returns
+    -------
+    list
+        The return values, in the order of ``tasks``.
+    """
+    n_workers = min(kernel_threads(workers), len(tasks))
+    if n_workers <= 1:
+        return [run(t) for t in tasks]
+    if not (processes and can_fork()):
+        with ThreadPoolExecutor(n_workers) as pool:
+            return list(pool.map(run, tasks))
+    results: list = [None] * len(tasks)
+    # interleaved shares: neighbouring chunks cost about the same, so every worker gets a fair part
+    shares = [list(range(w, len(tasks), n_workers)) for w in range(n_workers)]
+    children: list[tuple[int, int, list[int]]] = []
+    try:
+        for share in shares[1:]:
+            children.append((*_fork_worker(run, tasks, share), share))
+        for i in shares[0]:
+            results[i] = run(tasks[i])
+        while children:
+            pid, fd, share = children[0]
+            payload = _read_all(fd)
+            _, status = os.waitpid(pid, 0)
+            children.pop(0)
+            values = pickle.loads(payload) if os.waitstatus_to_exitcode(status) == 0 and payload else None
+            if not isinstance(values, list) or len(values) != len(share):
+                values = [run(tasks[i]) for i in share]  # the child failed: run its chunks here
+            for i, v in zip(share, values, strict=True):
+                results[i] = v
+    finally:
+        for pid, fd, _ in children:  # only on an exception in this process
+            _quietly(os.kill, pid, signal.SIGKILL)
+            _quietly(os.waitpid, pid, 0)
+            _quietly(os.close, fd)  # may already be closed by _read_all
+    return results
+
+
+def _quietly(fn: Callable, *args) -> None:
+    """``fn(*args)``, ignoring OSError (a child already reaped, a descriptor already closed)."""
+    try:
+        fn(*args)
+    except OSError:
+        pass
+
+
+def _fork_worker(run: Callable, tasks: Sequence, share: list[int]) -> tuple[int, int]:
+    """Fork a child that runs ``tasks[i]`` for ``i`` in ``share`` and pipes back the pickled results."""
+    read_fd, write_fd = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child: never returns
+        code = 1
+        try:
+            os.close(read_fd)
+            os.environ[THREADS_ENV] = "1"
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+            data = pickle.dumps([run(tasks[i]) for i in share], protocol=pickle.HIGHEST_PROTOCOL)
+            with os.fdopen(write_fd, "wb") as out:
+                out.write(data)
+            code = 0
+        except BaseException:  # the parent runs these chunks again and reports the error
+            if os.environ.get("GCODE_STIFFNESS_DEBUG"):
+                traceback.print_exc(file=sys.stderr)
+        finally:
+            os._exit(code)
+    os.close(write_fd)
+    return pid, read_fd
+
+
+def _read_all(fd: int) -> bytes:
+    """Everything a child writes to its pipe, until it closes it (then the descriptor is closed)."""
+    parts = []
+    with os.fdopen(fd, "rb") as f:
+        while chunk := f.read(1 << 20):
+            parts.append(chunk)
+    return b"".join(parts)

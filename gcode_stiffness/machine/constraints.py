@@ -38,13 +38,14 @@ fall back to ``s = 0``.
 
 Condition number. ``κ² = λ_max / λ_min`` of ``A = ĴᵀĴ``. The 6×6 ``A`` is reduced to tridiagonal form by
 Householder reflections; its extreme eigenvalues are bracketed (Gershgorin, ``‖A‖_F``, ``tr(A⁻¹)``), narrowed
-by a few bisection steps on Sturm counts (the signs of the pivots of ``T − xI``) and polished by Newton's
-method on ``det(T − xI)``; where Newton has not converged (repeated eigenvalues, as symmetric hexapods have on
-their axis) the bisection runs to full precision. All of it entry-wise on length-n arrays: for 8192
-matrices about 1.2× faster than batched ``numpy.linalg.eigvalsh`` and 2× faster than ``numpy.linalg.cond``
-(one core), and, being plain array operations, it runs in parallel threads, which those batched LAPACK calls
-did not in our measurements. The tests compare with ``numpy.linalg.cond`` (agreement to
-~1e-13 at random poses and on the symmetry axis).
+by a few bisection steps on Sturm counts (the signs of the pivots of ``T − xI``) and then found by Laguerre's
+method on ``det(T − xI)`` from the lower end of the bracket, which for a polynomial with real roots moves
+monotonically toward the smallest root and comes with an error bound (:func:`_laguerre_from_below`); the
+rare entry that has not converged in 30 steps goes on by bisection to full precision. Each eigenvalue is
+found to 1e-12 relative (κ to about that, plus the rounding of forming ``A``: ~κ²·1e-16). An earlier
+version polished with Newton's method inside the bracket, which near the symmetry axis of a symmetric
+hexapod (two nearly equal eigenvalues in the bracket) could settle on the wrong one: κ off by up to 6.5e-5
+there. All of it entry-wise on length-n arrays. The tests compare with ``numpy.linalg.cond``.
 
 Kernels work on chunks of :data:`CHUNK` poses with the batch axis last, in threads.
 
@@ -83,9 +84,10 @@ ALL_PAIRS = tuple(combinations(range(6), 2))
 INVALID_POSE = "invalid_pose"
 """The ``binding`` entry of a pose with a non-finite coordinate."""
 
-_BISECTION_STEPS = 12
-_NEWTON_STEPS = 3
-_FULL_BISECTION_STEPS = 44
+_BISECTION_STEPS = 3  # before Laguerre: narrows the start (3–4 measured fastest on the case study)
+_LAGUERRE_STEPS = 30
+_LAGUERRE_TOLERANCE = 1e-12  # relative error bound of each eigenvalue
+_FULL_BISECTION_STEPS = 48
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,11 @@ class ConstraintResult:
         return cols
 
 
+def strut_pairs(all_pairs: bool = False) -> NDArray[np.int64]:
+    """The strut index pairs checked for interference, shape (P, 2): :data:`ALL_PAIRS` or :data:`ADJACENT_PAIRS`."""
+    return np.array(ALL_PAIRS if all_pairs else ADJACENT_PAIRS, dtype=np.int64)
+
+
 def evaluate_constraints(
     machine: MachineSpec,
     poses: ArrayLike,
@@ -198,7 +205,7 @@ def evaluate_constraints(
             raise ValueError(f"unknown constraint kind {k!r} (known: {', '.join(CONSTRAINT_KINDS)})")
     p = as_poses(poses)
     n = p.shape[0]
-    pairs = np.array(ALL_PAIRS if all_pairs else ADJACENT_PAIRS, dtype=np.int64)
+    pairs = strut_pairs(all_pairs)
     want = set(kinds)
     # np.empty, not np.full: the kernel writes every finite row, and pre-filling 1M-row arrays costs as much
     # as a third of the whole evaluation (page faults); non-finite rows are filled with NaN below
@@ -220,7 +227,7 @@ def evaluate_constraints(
             arr[~finite] = np.nan
         idx = np.flatnonzero(finite)
         tasks = [idx[i : i + CHUNK] for i in range(0, idx.size, CHUNK)]
-    consts = _Constants.of(machine, pairs)
+    consts = ConstraintSetup.of(machine, pairs)
     order = tuple(kinds)
 
     def run(sel) -> None:
@@ -264,8 +271,11 @@ def evaluate_constraints(
 
 
 @dataclass(frozen=True)
-class _Constants:
-    """Per-machine arrays the kernel broadcasts against (columns are struts, shape (6, 1))."""
+class ConstraintSetup:
+    """Per-machine arrays the constraint kernel broadcasts against (columns are struts, shape (6, 1)).
+
+    Build it once with :meth:`of` and pass it to :func:`chunk_constraints` for each chunk.
+    """
 
     base: list[Array]  # b_i components, (6, 1) each
     rel: list[Array]  # platform joints relative to the tool tip, platform frame, (6, 1) each
@@ -284,7 +294,8 @@ class _Constants:
     log_kmax: float
 
     @classmethod
-    def of(cls, m: MachineSpec, pairs: NDArray[np.int64]) -> _Constants:
+    def of(cls, m: MachineSpec, pairs: NDArray[np.int64]) -> ConstraintSetup:
+        """The setup for ``m`` checking the strut ``pairs`` (shape (P, 2)) for interference."""
         def cols(a: Array) -> list[Array]:
             a = np.asarray(a, dtype=float)
             return [a[:, j, None].copy() for j in range(3)]
@@ -310,7 +321,46 @@ class _Constants:
         )
 
 
-def _kernel(c: _Constants, poses: Array, want: set[str]) -> tuple[dict[str, Array], dict[str, Array]]:
+def chunk_constraints(setup: ConstraintSetup, poses: Array) -> tuple[dict[str, Array], dict[str, Array]]:
+    """Every constraint kind at one chunk of poses, in the calling thread (the building block of a fused loop).
+
+    Parameters
+    ----------
+    setup : ConstraintSetup
+    poses : ndarray, shape (n, 6)
+        Tool-tip poses, machine frame [mm, rad]; a few thousand keep the working set in cache.
+
+    Returns
+    -------
+    values : dict of str to ndarray
+        As :attr:`ConstraintResult.values` (batch-first, possibly transposed views).
+    margins : dict of str to ndarray, shape (n,)
+        As :attr:`ConstraintResult.margins`; NaN in every kind at a non-finite pose.
+    """
+    finite = np.isfinite(poses).all(axis=1)
+    if finite.all():
+        return _kernel(setup, poses, _ALL_KINDS)
+    vals, margins = _kernel(setup, poses[finite], _ALL_KINDS)
+    n = poses.shape[0]
+    out_vals = {}
+    for key, v in vals.items():
+        full = np.full((n, *v.shape[1:]), np.nan)
+        full[finite] = v
+        out_vals[key] = full
+    out_margins = {}
+    for key, v in margins.items():
+        full = np.full(n, np.nan)
+        full[finite] = v
+        out_margins[key] = full
+    return out_vals, out_margins
+
+
+_ALL_KINDS = frozenset(CONSTRAINT_KINDS)
+
+
+def _kernel(
+    c: ConstraintSetup, poses: Array, want: set[str] | frozenset[str]
+) -> tuple[dict[str, Array], dict[str, Array]]:
     """Values (batch-first) and margins for one chunk of finite poses."""
     a_, b_, c_ = poses[:, 3], poses[:, 4], poses[:, 5]
     ca, sa, cb, sb, cc, sc = np.cos(a_), np.sin(a_), np.cos(b_), np.sin(b_), np.cos(c_), np.sin(c_)
@@ -463,9 +513,52 @@ def _extreme_eigenvalues(a: list[list[Array]]) -> tuple[Array, Array]:
     ``a[i][j]`` is entry (i, j) as an (n,) array (``a[i][j]`` and ``a[j][i]`` may be the same object).
     """
     m = len(a)
-    a = [[np.array(a[i][j], dtype=float) for j in range(m)] for i in range(m)]
     n = a[0][0].shape[0]
-    # Householder: zero column k below the sub-diagonal, A ← H A H with H = I − β v vᵀ
+    d, e = _tridiagonalise(a)
+    # e² floored at 1e-300 so that a zero pivot gives ±inf (then −0) in the Sturm recurrence, never 0/0
+    e2 = [np.maximum(x * x, 1e-300) for x in e]
+    e_abs = [np.abs(x) for x in e]
+    radius = [(e_abs[i - 1] if i > 0 else 0.0) + (e_abs[i] if i < m - 1 else 0.0) for i in range(m)]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        # Brackets. λ_max: at least the largest diagonal entry (a Rayleigh quotient) and ‖T‖_F/√m, at most
+        # the Gershgorin bound and ‖T‖_F. λ_min: at most the smallest diagonal entry; with
+        # τ = tr(T⁻¹) = Σ 1/λ_i, 1/τ ≤ λ_min ≤ m/τ.
+        frob = np.sqrt(sum(x * x for x in d) + 2.0 * sum(e2))
+        max_lo = np.maximum(np.maximum.reduce(d), frob / np.sqrt(m))
+        max_hi = np.minimum(np.maximum.reduce([d[i] + radius[i] for i in range(m)]), frob)
+        _, _, _, dlogp = _sturm(d, e2, np.zeros_like(d[0]), with_newton=True)
+        tau = -dlogp  # tr(T⁻¹); ≤ 0 or non-finite when T is singular
+        ok_tau = np.isfinite(tau) & (tau > 0)
+        min_lo = np.where(ok_tau, 1.0 / tau, 0.0)
+        min_hi = np.minimum(np.minimum.reduce(d), np.where(ok_tau, m / tau, np.inf))
+        min_hi = np.maximum(min_hi, min_lo)
+        max_hi = np.maximum(max_hi, max_lo)
+        # Both searches in one stacked array, each as a search for a smallest eigenvalue: the first half is
+        # λ_min(T), the second half λ_min(−T) = −λ_max(T).
+        lo = np.concatenate([min_lo, -max_hi])
+        hi = np.concatenate([min_hi, -max_lo])
+        dd = [np.concatenate([x, -x]) for x in d]
+        ee = [np.concatenate([x, x]) for x in e2]
+        _bisect(dd, ee, lo, hi, _BISECTION_STEPS)
+        x, unsettled = _laguerre_from_below(dd, ee, lo)
+        if unsettled.size:
+            # not converged in _LAGUERRE_STEPS, or the lower bracket end was not below the eigenvalue
+            # (a singular matrix, by rounding): bisection to full precision
+            lo_s, hi_s = lo[unsettled], hi[unsettled]
+            _bisect([v[unsettled] for v in dd], [v[unsettled] for v in ee], lo_s, hi_s, _FULL_BISECTION_STEPS)
+            x[unsettled] = 0.5 * (lo_s + hi_s)
+    lam_min = np.where(min_hi <= 0, 0.0, x[:n])
+    return lam_min, -x[n:]
+
+
+def _tridiagonalise(a: list[list[Array]]) -> tuple[list[Array], list[Array]]:
+    """Householder reduction of symmetric matrices (entry-wise) to tridiagonal form: diagonal and sub-diagonal.
+
+    ``A ← H A H`` with ``H = I − β v vᵀ`` zeroing column k below the sub-diagonal, k = 0 … m − 3. The input
+    lists are not modified (entries are replaced, never written in place).
+    """
+    m = len(a)
+    a = [list(row) for row in a]
     for k in range(m - 2):
         x = [a[i][k] for i in range(k + 1, m)]
         norm = np.sqrt(sum(xi * xi for xi in x))
@@ -484,56 +577,99 @@ def _extreme_eigenvalues(a: list[list[Array]]) -> tuple[Array, Array]:
                 val = a[i][j] - v[ii] * w[jj] - w[ii] * v[jj]
                 a[i][j] = val
                 a[j][i] = val
-        a[k + 1][k] = alpha
-        a[k][k + 1] = alpha
-        for i in range(k + 2, m):
-            a[i][k] = np.zeros(n)
-            a[k][i] = a[i][k]
-    d = [a[i][i] for i in range(m)]
-    # e² floored at 1e-300 so that a zero pivot gives ±inf (then −0) in the Sturm recurrence, never 0/0
-    e2 = [np.maximum(a[i + 1][i] * a[i + 1][i], 1e-300) for i in range(m - 1)]
-    e_abs = [np.abs(a[i + 1][i]) for i in range(m - 1)]
-    radius = [(e_abs[i - 1] if i > 0 else 0.0) + (e_abs[i] if i < m - 1 else 0.0) for i in range(m)]
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        # Brackets. λ_max: at least the largest diagonal entry (a Rayleigh quotient) and ‖T‖_F/√m, at most
-        # the Gershgorin bound and ‖T‖_F. λ_min: at most the smallest diagonal entry; with
-        # τ = tr(T⁻¹) = Σ 1/λ_i, 1/τ ≤ λ_min ≤ m/τ.
-        frob = np.sqrt(sum(x * x for x in d) + 2.0 * sum(e2))
-        max_lo = np.maximum(np.maximum.reduce(d), frob / np.sqrt(m))
-        max_hi = np.minimum(np.maximum.reduce([d[i] + radius[i] for i in range(m)]), frob)
-        _, _, _, dlogp = _sturm(d, e2, np.zeros_like(d[0]), with_newton=True)
-        tau = -dlogp  # tr(T⁻¹); ≤ 0 or non-finite when T is singular
-        ok_tau = np.isfinite(tau) & (tau > 0)
-        min_lo = np.where(ok_tau, 1.0 / tau, 0.0)
-        min_hi = np.minimum(np.minimum.reduce(d), np.where(ok_tau, m / tau, np.inf))
-        min_hi = np.maximum(min_hi, min_lo)
-        max_hi = np.maximum(max_hi, max_lo)
-        # Both searches in one stacked array, each as a search for a smallest eigenvalue: the first half is
-        # λ_min(T), the second half λ_min(−T) = −λ_max(T). ``x`` is above the smallest eigenvalue exactly when
-        # T − xI is not positive definite, i.e. when some pivot of its LDLᵀ recurrence is negative.
-        lo = np.concatenate([min_lo, -max_hi])
-        hi = np.concatenate([min_hi, -max_lo])
-        dd = [np.concatenate([x, -x]) for x in d]
-        ee = [np.concatenate([x, x]) for x in e2]
-        _bisect(dd, ee, lo, hi, _BISECTION_STEPS)
-        # Newton polish inside the bracket: quadratic for an isolated eigenvalue. Where it has not converged
-        # after a few steps (a repeated or nearly repeated eigenvalue, on the symmetry axis of a symmetric
-        # hexapod, or a step that left the bracket) the bisection simply goes on to full precision.
-        x = 0.5 * (lo + hi)
-        delta = np.full_like(x, np.inf)
-        for _ in range(_NEWTON_STEPS):
-            _, _, _, dlogp = _sturm(dd, ee, x, with_newton=True)
-            step = x - 1.0 / dlogp  # x − p/p′ with p′/p = dlogp
-            inside = (step >= lo) & (step <= hi)
-            delta = np.where(inside, np.abs(step - x), np.inf)
-            x = np.where(inside, step, x)
-        slow = np.flatnonzero(~(delta <= 1e-11 * np.abs(x)))
-        if slow.size:
-            lo_s, hi_s = lo[slow], hi[slow]
-            _bisect([v[slow] for v in dd], [v[slow] for v in ee], lo_s, hi_s, _FULL_BISECTION_STEPS)
-            x[slow] = 0.5 * (lo_s + hi_s)
-    lam_min = np.where(min_hi <= 0, 0.0, x[:n])
-    return lam_min, -x[n:]
+        a[k + 1][k] = alpha  # column k is now zero below row k + 1; those entries are not read again
+    return [a[i][i] for i in range(m)], [a[i + 1][i] for i in range(m - 1)]
+
+
+def _laguerre_from_below(dd: list[Array], ee: list[Array], start: Array) -> tuple[Array, NDArray[np.int64]]:
+    """Smallest eigenvalue of symmetric tridiagonals by Laguerre's method from a lower bound, entry-wise.
+
+    Parameters
+    ----------
+    dd, ee : list of ndarray, shape (n,)
+        Diagonals and squared off-diagonals.
+    start : ndarray, shape (n,)
+        Lower bounds of the smallest eigenvalue (checked: ``T − start·I`` must be positive definite).
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+        The smallest eigenvalue where settled.
+    unsettled : ndarray of int64
+        Entries that did not settle (start not a lower bound, or not converged in :data:`_LAGUERRE_STEPS`).
+
+    Notes
+    -----
+    ``p(x) = det(T − xI)`` has only real roots, so from a point below all of them Laguerre's iterate moves
+    up and never passes the smallest root (it converges to it cubically when the root is simple, linearly
+    with ratio ≈ 0.28 for a double root of a degree-6 polynomial: the symmetry axis of a symmetric hexapod).
+    Every iterate stays a lower bound, and with ``G = p′/p = Σ 1/(x − λ_i)`` the error after a step ``Δ`` is
+    at most ``m/|G| − Δ``: the iteration stops when that is below :data:`_LAGUERRE_TOLERANCE` relative. An
+    iterate that lands above the root (by rounding: its pivots are no longer all positive) is within
+    rounding of it and is taken. Unlike Newton's method inside a bracket, this cannot settle on the second
+    smallest eigenvalue when the two are close.
+    """
+    m = len(dd)
+    x = start.copy()
+    unsettled = np.zeros(x.size, dtype=bool)
+    idx = np.arange(x.size)  # where each entry of the working arrays goes in x
+    live = np.ones(x.size, dtype=bool)
+    cur_dd, cur_ee, cur_x = dd, ee, start
+    for it in range(_LAGUERRE_STEPS):
+        g, h, q_min = _laguerre_terms(cur_dd, cur_ee, cur_x)
+        below = q_min > 0
+        disc = np.sqrt(np.maximum((m - 1) * (m * h - g * g), 0.0))
+        step = -m / (g - disc)
+        new = cur_x + step
+        converged = below & (m / np.abs(g) - step <= _LAGUERRE_TOLERANCE * np.abs(new))
+        take = live & converged
+        x[idx[take]] = new[take]
+        over = live & ~below
+        if it == 0:
+            unsettled[idx[over]] = True
+        else:
+            x[idx[over]] = cur_x[over]
+        live &= ~(converged | ~below)
+        n_live = int(np.count_nonzero(live))
+        if not n_live:
+            break
+        cur_x = np.where(live, new, cur_x)
+        if n_live < 0.6 * live.size:  # compact the working arrays once enough entries are done
+            cur_dd = [v[live] for v in cur_dd]
+            cur_ee = [v[live] for v in cur_ee]
+            cur_x, idx = cur_x[live], idx[live]
+            live = np.ones(n_live, dtype=bool)
+    else:
+        unsettled[idx[live]] = True
+    return x, np.flatnonzero(unsettled)
+
+
+def _laguerre_terms(dd: list[Array], ee: list[Array], x: Array) -> tuple[Array, Array, Array]:
+    """``G = p′/p``, ``H = −(ln p)″`` of ``p(x) = det(T − xI)`` and the smallest pivot, entry-wise.
+
+    From the pivots ``q_i = d_i − x − e²_{i−1}/q_{i−1}`` (``p = Π q_i``) and their first two derivatives:
+    ``G = Σ q_i′/q_i`` and ``H = Σ ((q_i′/q_i)² − q_i″/q_i)``.
+    """
+    m = len(dd)
+    q = dd[0] - x
+    q_min = q.copy()
+    s = -1.0 / q  # q′/q
+    g = s.copy()
+    h = s * s
+    qpp = None
+    for i in range(1, m):
+        inv = 1.0 / q
+        r = ee[i - 1] * inv
+        # q_i″ = e²(q″/q² − 2q′²/q³) = r (q″/q − 2 s²), with q_1″ = 0
+        qpp = -2.0 * r * s * s if qpp is None else r * (qpp * inv - 2.0 * s * s)
+        qp = r * s - 1.0  # q_i′ = −1 + e² q′/q²
+        q = dd[i] - x - r
+        np.minimum(q_min, q, out=q_min)
+        inv = 1.0 / q
+        s = qp * inv
+        g += s
+        h += s * s - qpp * inv
+    return g, h, q_min
 
 
 def _bisect(dd: list[Array], ee: list[Array], lo: Array, hi: Array, steps: int) -> None:
