@@ -1,6 +1,8 @@
 """Whole tool-path evaluation: steps/s on a >= 1,000,000-step path vs a plain per-step loop (issue 5, must-show 3).
 
 Targets on 2 cores: >= 500,000 steps/s rigid, >= 150,000 steps/s truss; peak memory for 1,000,000 steps <= 1 GB.
+From 65,536 steps on, ``evaluate`` forks one worker process per core (``machine.chunks``); the memory line
+reports this process's peak RSS and the worker's, whose pages are mostly shared with this one.
 The tool path is the sample planar case study repeated (same geometry, many passes), placed at z = 700 mm. The
 "plain loop" evaluates one step at a time with the same library calls, on a subset, scaled.
 
@@ -46,6 +48,11 @@ def peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def peak_child_rss_mb() -> float:
+    """Largest peak RSS of the forked evaluation workers (they share most pages with this process)."""
+    return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--steps", type=int, default=1_000_000)
@@ -81,8 +88,12 @@ def main() -> None:
         )
         headline.append(f"{model} {rate:,.0f} steps/s")
         del ev
-    print(f"peak RSS {peak_rss_mb():,.0f} MB (before evaluation {rss0:,.0f} MB; target <= 1,024 MB)")
-    print("headline: " + ", ".join(headline) + f", peak RSS {peak_rss_mb():,.0f} MB")
+    parent, child = peak_rss_mb(), peak_child_rss_mb()
+    print(
+        f"peak RSS {parent:,.0f} MB in this process (before evaluation {rss0:,.0f} MB), {child:,.0f} MB in a forked "
+        f"worker; together at most {parent + child:,.0f} MB (shared pages counted twice; target <= 1,024 MB)"
+    )
+    print("headline: " + ", ".join(headline) + f", peak RSS {parent:,.0f} + {child:,.0f} MB")
 
 
 if __name__ == "__main__":

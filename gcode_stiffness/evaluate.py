@@ -64,9 +64,9 @@ Array = NDArray[np.float64]
 LoadMode = Literal["tangential", "x", "y", "z", "vector", "radial", "cutting"]
 LOAD_MODES = ("tangential", "x", "y", "z", "vector", "radial", "cutting")
 
-#: Steps per evaluation task: a few thousand keep a chunk's working set in cache (2048–4096 measured
-#: fastest on the case study; 16384 was 20 % slower).
-EVAL_CHUNK = 4096
+#: Steps per evaluation task: a few thousand keep a chunk's working set in cache. On the case study
+#: (1,000,000 steps, two processes) 8192 took 1.30 s, 4096 1.44 s, 2048 1.66 s and 16384 1.46 s.
+EVAL_CHUNK = 8192
 #: From this many steps on, the evaluation is spread over forked processes (below, forking costs more than it
 #: saves).
 FORK_MIN_STEPS = 65_536
@@ -113,10 +113,30 @@ class Placement:
         """The tool path's poses in the machine frame, shape (N, 6) [mm, rad]."""
         if not len(toolpath):
             return np.zeros((0, 6))
-        poses = np.array(toolpath.poses, dtype=float)
-        rows = ~toolpath.in_machine_frame
+        return self.apply_rows(toolpath.poses, toolpath.in_machine_frame)
+
+    def apply_rows(self, poses: Array, in_machine_frame: NDArray[np.bool_]) -> Array:
+        """Placement-frame poses (N, 6) moved to the machine frame, except rows already in it [mm, rad].
+
+        Parameters
+        ----------
+        poses : ndarray, shape (N, 6)
+            ``Toolpath.poses`` (or rows of them) [mm, rad]; not modified.
+        in_machine_frame : ndarray of bool, shape (N,)
+            ``Toolpath.in_machine_frame`` for those rows (G53, G28/G30 steps are not moved).
+
+        Returns
+        -------
+        ndarray, shape (N, 6)
+        """
+        poses = np.array(poses, dtype=float)
+        rows = ~in_machine_frame
+        everywhere = bool(rows.all())  # the usual case: no machine-frame step, no masked indexing
         if self.c == 0.0:
-            poses[rows, :3] += (self.x, self.y, self.z)
+            if everywhere:
+                poses[:, :3] += (self.x, self.y, self.z)
+            else:
+                poses[rows, :3] += (self.x, self.y, self.z)
         else:
             cos_c, sin_c = math.cos(self.c), math.sin(self.c)
             x, y = poses[rows, 0].copy(), poses[rows, 1]
@@ -130,7 +150,7 @@ class Placement:
                 r = rotation_matrix(poses[tilted, 3], poses[tilted, 4], poses[tilted, 5])
                 poses[tilted, 3:] = angles_from_rotation(np.matmul(rotation_matrix(0.0, 0.0, self.c), r))
         if any(self.angle_offsets):
-            poses[~toolpath.in_machine_frame, 3:] += np.asarray(self.angle_offsets)
+            poses[rows, 3:] += np.asarray(self.angle_offsets)
         return poses
 
 
@@ -391,9 +411,7 @@ def evaluate(
     load = load or LoadSpec()
     n = len(toolpath)
     w2m = placement.transform()
-    poses = placement.apply(toolpath)
     tangent = _tangent_in_machine(toolpath, w2m[:3, :3], previous_tangent)
-    dirs = load_directions(load, poses, tangent, machine)
     tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
 
     # Long programs are split over forked processes (machine.chunks: threads scale poorly over cache-sized
@@ -401,6 +419,8 @@ def evaluate(
     # rows, so the arrays need no fill.
     forked = n >= FORK_MIN_STEPS
     empty = shared_empty if forked else np.empty
+    poses = empty((n, 6))
+    dirs = empty((n, 3))
     k_load = empty(n)
     k_min = empty(n)
     lengths = empty((n, 6))
@@ -416,7 +436,8 @@ def evaluate(
         # One fused task per chunk: stiffness, constraints and every per-step column, in one thread and while
         # the chunk is in cache (separate passes over million-step arrays cost as much as the kernels).
         sl = slice(start, min(start + EVAL_CHUNK, n))
-        p = poses[sl]
+        p = poses[sl] = placement.apply_rows(toolpath.poses[sl], toolpath.in_machine_frame[sl])
+        dirs[sl] = load_directions(load, p, tangent[sl], machine)
         ts = tip_stiffness(machine, p, model, tool_length=tl[sl], workers=1)
         k_load[sl] = ts.along(dirs[sl])
         k_min[sl] = ts.weakest()

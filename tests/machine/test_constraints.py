@@ -327,3 +327,19 @@ def test_condition_number_entries_random_and_singular():
     ref = np.linalg.cond(mats[:-5])
     np.testing.assert_allclose(kappa[:-5], ref, rtol=1e-6)
     assert np.all((kappa[-5:] > 1e7) | np.isinf(kappa[-5:]))
+
+
+def test_condition_number_near_the_symmetry_axis_is_exact(ingersoll):
+    """Next to the axis of a symmetric hexapod the two smallest eigenvalues of ĴᵀĴ nearly coincide; the
+    eigenvalue search must still find the smallest, not its neighbour (an earlier Newton polish inside the
+    bracket was off by up to 6.5e-5 here). Poses from 1e-9 mm to 10 mm off the axis, z 600–1200 mm."""
+    rng = np.random.default_rng(11)
+    n = 2000
+    poses = np.zeros((n, 6))
+    poses[:, 0] = np.logspace(-9, 1, n) * rng.choice([-1.0, 1.0], n)
+    poses[:, 1] = rng.uniform(-1e-3, 1e-3, n)
+    poses[:, 2] = rng.uniform(600, 1200, n)
+    res = evaluate_constraints(ingersoll, poses)
+    jac = strut_jacobian(ingersoll, poses, inverse_kinematics(ingersoll, poses)).copy()
+    jac[:, :, 3:] /= ingersoll.mean_platform_radius
+    np.testing.assert_allclose(res.values["condition_number"], np.linalg.cond(jac), rtol=1e-11)
