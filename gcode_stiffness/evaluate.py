@@ -411,7 +411,7 @@ def evaluate(
     load = load or LoadSpec()
     n = len(toolpath)
     w2m = placement.transform()
-    tangent = _tangent_in_machine(toolpath, w2m[:3, :3], previous_tangent)
+    tangents = _Tangents(toolpath, w2m[:3, :3], previous_tangent)
     tl = toolpath.tool_length if tool_length is None else np.full(n, float(tool_length))
 
     # Long programs are split over forked processes (machine.chunks: threads scale poorly over cache-sized
@@ -437,7 +437,7 @@ def evaluate(
         # the chunk is in cache (separate passes over million-step arrays cost as much as the kernels).
         sl = slice(start, min(start + EVAL_CHUNK, n))
         p = poses[sl] = placement.apply_rows(toolpath.poses[sl], toolpath.in_machine_frame[sl])
-        dirs[sl] = load_directions(load, p, tangent[sl], machine)
+        dirs[sl] = load_directions(load, p, tangents.rows(sl), machine)
         ts = tip_stiffness(machine, p, model, tool_length=tl[sl], workers=1)
         k_load[sl] = ts.along(dirs[sl])
         k_min[sl] = ts.weakest()
@@ -509,29 +509,45 @@ def evaluate(
     )
 
 
-def _tangent_in_machine(toolpath: Toolpath, rot: Array, previous: Array | None = None) -> Array:
-    """Unit tangents in the machine frame, NaN gaps filled (module docstring).
+class _Tangents:
+    """Unit tangents in the machine frame, NaN gaps filled (module docstring), handed out per chunk of rows.
 
     A step with no direction of its own takes the last defined tangent of a *cutting* step before it (or
     ``previous``, the last one of an earlier chunk; the next one when there is none before), so a dwell or
     a zero-length move inside a cut is loaded like the cut, never like the rapid that brought the tool there.
+    Only the source index of each step is computed for the whole path; :meth:`rows` gathers and turns the
+    tangents of one chunk of rows (in the chunk's task, not in one serial pass over a million rows).
     """
-    t = np.array(toolpath.tangent, dtype=float)
-    if not np.array_equal(rot, np.eye(3)):  # a placement with a yaw turns the placement-frame tangents
-        rows = ~toolpath.in_machine_frame
-        t[rows] = t[rows] @ rot.T
-    own = np.isfinite(t).all(axis=1)
-    source = own & toolpath.cutting
-    if own.all() or (not source.any() and previous is None):
+
+    def __init__(self, toolpath: Toolpath, rot: Array, previous: Array | None = None) -> None:
+        self._toolpath = toolpath
+        self._rot = None if np.array_equal(rot, np.eye(3)) else rot  # a placement yaw turns placement-frame rows
+        self._previous = None if previous is None else np.asarray(previous, dtype=float)
+        own = np.isfinite(toolpath.tangent).all(axis=1)
+        source = own & toolpath.cutting
+        self._sources: NDArray[np.int64] | None = None
+        if own.all() or (not source.any() and previous is None):
+            return  # every step has its own tangent, or there is nothing to fill from
+        idx = np.where(source, np.arange(len(own)), -1)
+        np.maximum.accumulate(idx, out=idx)  # last cutting step with a tangent, at or before each step
+        if previous is None:
+            idx[idx < 0] = int(np.argmax(source))  # before the first one: the first one
+        self._sources = np.where(own, np.arange(len(own)), idx)  # -1: take ``previous``
+
+    def rows(self, sl: slice) -> Array:
+        """Tangents of the rows ``sl``, shape (n, 3), machine frame."""
+        tp = self._toolpath
+        if self._sources is None:
+            t, in_machine = tp.tangent[sl].copy(), tp.in_machine_frame[sl]
+        else:
+            src = self._sources[sl]
+            at = np.maximum(src, 0)
+            t, in_machine = tp.tangent[at], tp.in_machine_frame[at]
+        if self._rot is not None:
+            t[~in_machine] = t[~in_machine] @ self._rot.T
+        if self._sources is not None and self._previous is not None:
+            t[src < 0] = self._previous
         return t
-    idx = np.where(source, np.arange(len(t)), -1)
-    np.maximum.accumulate(idx, out=idx)  # last cutting step with a tangent, at or before each step
-    if previous is not None:
-        filled = np.where((idx >= 0)[:, None], t[np.maximum(idx, 0)], np.asarray(previous, dtype=float))
-    else:
-        idx[idx < 0] = int(np.argmax(source))  # before the first one: the first one
-        filled = t[idx]
-    return np.where(own[:, None], t, filled)
 
 
 def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: MachineSpec) -> Array:

@@ -15,13 +15,26 @@ children in place) and each chunk's return value comes back pickled through a pi
 is safe: on Linux, from a process with no other thread (a lock held by another thread would stay locked in the
 child forever). A child that fails for any reason has its chunks run again by the parent, so an error surfaces
 there with its own traceback; an exception in the parent (Ctrl-C, SIGTERM) kills the children.
+
+The allocator. Each chunk allocates and frees a few hundred numpy temporaries of 64 KB–7 MB. With glibc's
+default settings, arrays above the (adaptive) mmap threshold get fresh pages every time, and freed heap above
+the trim threshold goes back to the kernel, so the next chunk faults the same memory in again; page faults are
+slow on these virtual machines (~2.6 µs a page), and on 1,000,000 steps this cost 0.4 s of 1.9 s (two
+processes) and 0.8 s of 3.3 s (one). So the first chunked run raises, once per process, the mmap threshold to
+32 MiB and the trim threshold to 128 MiB (``mallopt``): temporaries are reused from the heap, at the price of
+keeping up to 128 MiB of freed memory. Nothing is changed when the process already chose its own settings
+(``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_`` or ``GLIBC_TUNABLES`` in the environment) or where the C
+library is not glibc.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import mmap
 import os
 import pickle
+import platform
 import signal
 import sys
 import threading
@@ -37,6 +50,10 @@ R = TypeVar("R")
 
 THREADS_ENV = "GCODE_STIFFNESS_THREADS"
 
+#: glibc ``mallopt`` settings for chunked kernels (module docstring): (parameter number, value in bytes).
+MALLOC_SETTINGS = ((-3, 32 << 20), (-1, 128 << 20))  # M_MMAP_THRESHOLD, M_TRIM_THRESHOLD
+_allocator_tuned = False
+
 
 def kernel_threads(workers: int | None = None) -> int:
     """Threads for a chunked kernel (module docstring)."""
@@ -48,8 +65,33 @@ def kernel_threads(workers: int | None = None) -> int:
     return min(os.cpu_count() or 1, 8)
 
 
+def tune_allocator() -> bool:
+    """Let numpy temporaries reuse freed heap memory (module docstring), once per process.
+
+    Returns
+    -------
+    bool
+        Whether the settings are in force (False where the C library is not glibc or the environment chose).
+    """
+    global _allocator_tuned
+    if _allocator_tuned:
+        return True
+    if any(os.environ.get(k) for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES")):
+        return False
+    if not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc":
+        return False
+    try:
+        mallopt = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").mallopt
+    except (OSError, AttributeError):
+        return False
+    _allocator_tuned = all(mallopt(ctypes.c_int(param), ctypes.c_int(value)) == 1 for param, value in MALLOC_SETTINGS)
+    return _allocator_tuned
+
+
 def run_chunks(run: Callable[[T], None], tasks: Sequence[T], workers: int | None = None) -> None:
     """Call ``run`` on every task, on up to :func:`kernel_threads` threads (in this thread when one is enough)."""
+    if len(tasks) > 1:
+        tune_allocator()
     n = min(kernel_threads(workers), len(tasks))
     if n <= 1:
         for task in tasks:
@@ -107,6 +149,8 @@ def map_chunks(
     list
         The return values, in the order of ``tasks``.
     """
+    if len(tasks) > 1:
+        tune_allocator()
     n_workers = min(kernel_threads(workers), len(tasks))
     if n_workers <= 1:
         return [run(t) for t in tasks]

@@ -86,3 +86,22 @@ def test_shared_empty_shapes_and_dtypes():
     a = shared_empty((3, 4), dtype=np.int8)
     assert a.shape == (3, 4) and a.dtype == np.int8 and a.flags.writeable
     assert shared_empty(0).shape == (0,)
+
+
+def test_allocator_tuning_is_skipped_when_the_environment_chose(monkeypatch):
+    monkeypatch.setattr(chunks, "_allocator_tuned", False)
+    monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "1000000")
+    assert chunks.tune_allocator() is False
+    assert chunks._allocator_tuned is False
+
+
+@pytest.mark.skipif(
+    not __import__("sys").platform.startswith("linux") or __import__("platform").libc_ver()[0] != "glibc",
+    reason="mallopt is glibc's",
+)
+def test_allocator_tuning_applies_once_on_glibc(monkeypatch):
+    for key in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES"):
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setattr(chunks, "_allocator_tuned", False)
+    assert chunks.tune_allocator() is True
+    assert chunks.tune_allocator() is True  # the second call is a no-op
