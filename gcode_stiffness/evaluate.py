@@ -406,6 +406,12 @@ def evaluate(
     Returns
     -------
     Evaluation
+
+    Notes
+    -----
+    The steps are evaluated in chunks of :data:`EVAL_CHUNK`, each in one task; from :data:`FORK_MIN_STEPS`
+    steps on the tasks are spread over forked processes where that is safe, else over threads
+    (:func:`gcode_stiffness.machine.chunks.map_chunks`). The results do not depend on either.
     """
     placement = placement or Placement()
     load = load or LoadSpec()
