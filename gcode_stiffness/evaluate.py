@@ -477,9 +477,7 @@ def evaluate(
         rows = np.flatnonzero(~ok)
         return rows + start, {key: arr[rows] for key, arr in v.items()}
 
-    bad_parts = [
-        part for part in map_chunks(run, range(0, n, EVAL_CHUNK), processes=forked) if part is not None
-    ]
+    bad_parts = [part for part in map_chunks(run, range(0, n, EVAL_CHUNK), processes=forked) if part is not None]
     names = np.array([*CONSTRAINT_KINDS, "invalid_pose", "stiffness"], dtype=object)
     binding = names[code]
     for i, kind in enumerate(CONSTRAINT_KINDS):

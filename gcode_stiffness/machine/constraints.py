@@ -296,6 +296,7 @@ class ConstraintSetup:
     @classmethod
     def of(cls, m: MachineSpec, pairs: NDArray[np.int64]) -> ConstraintSetup:
         """The setup for ``m`` checking the strut ``pairs`` (shape (P, 2)) for interference."""
+
         def cols(a: Array) -> list[Array]:
             a = np.asarray(a, dtype=float)
             return [a[:, j, None].copy() for j in range(3)]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -57,6 +58,31 @@ def test_an_error_in_every_process_surfaces_in_the_parent_with_its_type():
 
     with pytest.raises(ValueError, match="chunk 7 is bad"):
         map_chunks(run, range(10), workers=2, processes=True)
+
+
+@needs_fork
+def test_an_exception_in_the_parent_kills_the_children():
+    """Ctrl-C or SIGTERM (raised in the parent) must not leave a worker computing on its own."""
+    parent = os.getpid()
+    child_pid = shared_empty(1, dtype=np.int64)
+    child_pid[0] = 0
+
+    def run(i):
+        if os.getpid() != parent:
+            child_pid[0] = os.getpid()
+            time.sleep(60)
+            return i
+        deadline = time.monotonic() + 20
+        while child_pid[0] == 0 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        raise KeyboardInterrupt
+
+    t0 = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        map_chunks(run, range(2), workers=2, processes=True)
+    assert child_pid[0] != 0 and time.monotonic() - t0 < 30
+    with pytest.raises(ProcessLookupError):  # killed and reaped
+        os.kill(int(child_pid[0]), 0)
 
 
 def test_threads_are_used_when_another_thread_is_running(monkeypatch):
