@@ -13,7 +13,8 @@ so :func:`map_chunks` can instead fork worker processes, each running its share 
 no GIL to share; the outputs go to :func:`shared_empty` arrays (an anonymous shared mapping, written by the
 children in place) and each chunk's return value comes back pickled through a pipe. It forks only where that
 is safe: on Linux, from a process with no other thread (a lock held by another thread would stay locked in the
-child forever). A child that fails for any reason has its chunks run again by the parent, so an error surfaces
+child forever). A share that cannot get a process (fork refused) runs in the parent; a child that fails for any
+reason has its chunks run again by the parent, so an error surfaces
 there with its own traceback; an exception in the parent (Ctrl-C, SIGTERM) kills the children.
 
 The allocator. Each chunk allocates and frees a few hundred numpy temporaries of 64 KB–7 MB. With glibc's
@@ -161,10 +162,14 @@ def map_chunks(
     # interleaved shares: neighbouring chunks cost about the same, so every worker gets a fair part
     shares = [list(range(w, len(tasks), n_workers)) for w in range(n_workers)]
     children: list[tuple[int, int, list[int]]] = []
+    local = list(shares[0])
     try:
         for share in shares[1:]:
-            children.append((*_fork_worker(run, tasks, share), share))
-        for i in shares[0]:
+            try:
+                children.append((*_fork_worker(run, tasks, share), share))
+            except OSError:  # no process to be had (memory, process limits): this one does the share
+                local.extend(share)
+        for i in local:
             results[i] = run(tasks[i])
         while children:
             pid, fd, share = children[0]
@@ -193,9 +198,17 @@ def _quietly(fn: Callable, *args) -> None:
 
 
 def _fork_worker(run: Callable, tasks: Sequence, share: list[int]) -> tuple[int, int]:
-    """Fork a child that runs ``tasks[i]`` for ``i`` in ``share`` and pipes back the pickled results."""
+    """Fork a child that runs ``tasks[i]`` for ``i`` in ``share`` and pipes back the pickled results.
+
+    Raises OSError (with no descriptor left open) when no pipe or process can be had.
+    """
     read_fd, write_fd = os.pipe()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:
+        os.close(read_fd)
+        os.close(write_fd)
+        raise
     if pid == 0:  # child: never returns
         code = 1
         try:

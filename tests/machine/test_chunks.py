@@ -50,6 +50,18 @@ def test_a_failing_child_has_its_chunks_rerun_by_the_parent():
 
 
 @needs_fork
+def test_when_no_process_can_be_forked_the_parent_does_the_work(monkeypatch):
+    def no_fork():
+        raise OSError(12, "Cannot allocate memory")
+
+    monkeypatch.setattr(os, "fork", no_fork)
+    out = shared_empty(100)
+    results = map_chunks(_square_into(out), range(10), workers=2, processes=True)
+    assert np.array_equal(out, np.arange(100) ** 2)
+    assert {r[1] for r in results} == {os.getpid()}
+
+
+@needs_fork
 def test_an_error_in_every_process_surfaces_in_the_parent_with_its_type():
     def run(i):
         if i == 7:
