@@ -12,10 +12,11 @@ every operation: on this project's 2-core machine, 2 threads over 4096-element a
 so :func:`map_chunks` can instead fork worker processes, each running its share of the chunks on one core with
 no GIL to share; the outputs go to :func:`shared_empty` arrays (an anonymous shared mapping, written by the
 children in place) and each chunk's return value comes back pickled through a pipe. It forks only where that
-is safe: on Linux, from a process with no other thread (a lock held by another thread would stay locked in the
-child forever). A share that cannot get a process (fork refused) runs in the parent; a child that fails for any
-reason has its chunks run again by the parent, so an error surfaces
-there with its own traceback; an exception in the parent (Ctrl-C, SIGTERM) kills the children.
+is safe: on Linux, from a process with no other Python thread (a lock held by another thread would stay locked
+in the child forever; the native thread pools of numpy's and scipy's BLAS libraries are fork-aware, and the
+children call nothing but numpy array operations). A share that cannot get a process (fork refused) runs in the
+parent; a child that fails for any reason has its chunks run again by the parent, so an error surfaces there
+with its own traceback; an exception in the parent (Ctrl-C, SIGTERM) kills the children.
 
 The allocator. Each chunk allocates and frees a few hundred numpy temporaries of 64 KB–7 MB. With glibc's
 default settings, arrays above the (adaptive) mmap threshold get fresh pages every time, and freed heap above
