@@ -12,6 +12,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from gcode_stiffness.errors import GCodeStiffnessError
 from gcode_stiffness.evaluate import Evaluation, LoadSpec, Placement, evaluate
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model
@@ -115,8 +116,18 @@ def read_toolpath(
         rapid_mm_per_min=options.rapid_mm_per_min,
         tokenizer=tokenizer,
     )
-    toolpath = interpolate(moves, step_mm=step_mm, chord_tol_mm=chord_tol_mm)
+    try:
+        toolpath = interpolate(moves, step_mm=step_mm, chord_tol_mm=chord_tol_mm)
+    except ValueError as exc:  # too many steps for the step and chord tolerance asked for
+        raise interpolation_error(program, exc) from None
     return ProgramRun(str(program), moves, toolpath, options)
+
+
+def interpolation_error(program: str | PathLike[str], exc: ValueError) -> GCodeStiffnessError:
+    """The user's error for an interpolation that cannot be done (a step far too small for the program)."""
+    from gcode_stiffness.errors import UsageError
+
+    return UsageError("--step", f"{program}: {exc}")
 
 
 def analyse_program(

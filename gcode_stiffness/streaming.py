@@ -28,8 +28,8 @@ import numpy as np
 from gcode_stiffness.evaluate import Evaluation, LoadSpec, Placement, Summary, Violation, evaluate
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model
-from gcode_stiffness.pipeline import ReaderOptions
-from gcode_stiffness.toolpath import iter_interpolate
+from gcode_stiffness.pipeline import ReaderOptions, interpolation_error
+from gcode_stiffness.toolpath import Toolpath, iter_interpolate
 
 #: Moves per chunk read from the program.
 CHUNK_MOVES = 50_000
@@ -187,7 +187,7 @@ def stream_evaluations(
     )
     offset = 0
     carry = None
-    for path in iter_interpolate(chunks, step_mm=step_mm, chord_tol_mm=chord_tol_mm):
+    for path in _interpolated(program, iter_interpolate(chunks, step_mm=step_mm, chord_tol_mm=chord_tol_mm)):
         if not len(path):
             continue
         ev = evaluate(
@@ -207,3 +207,16 @@ def stream_evaluations(
             last = cut[-1]
             tangent = path.tangent[last]
             carry = tangent if path.in_machine_frame[last] else where.transform()[:3, :3] @ tangent
+
+
+def _interpolated(program: str | PathLike[str], paths: Iterator[Toolpath]) -> Iterator[Toolpath]:
+    """``paths``, with an interpolation that cannot be done turned into the user's error (the evaluation of a
+    chunk is outside: its own ValueErrors stay what they are)."""
+    while True:
+        try:
+            path = next(paths)
+        except StopIteration:
+            return
+        except ValueError as exc:
+            raise interpolation_error(program, exc) from None
+        yield path

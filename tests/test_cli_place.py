@@ -131,3 +131,13 @@ def test_bad_options(capsys, extra, message):
     code, _, err = run(capsys, "place", CASE, "--machine", INGERSOLL, *extra, *FAST)
     assert code == 2
     assert message in err
+
+
+@pytest.mark.parametrize("command", ["place", "analyse"])
+def test_a_step_too_fine_for_the_program_is_a_usage_error(command, capsys):
+    """--step 1e-300 asks for more steps than interpolate's max_steps: a one-line --step error, exit 2 (the
+    option fuzz found the ValueError leaking out of `place`)."""
+    extra = ["--grid", "--grid-z", "700"] if command == "place" else []
+    assert main([command, CASE, "--machine", INGERSOLL, "--step", "1e-300", *extra]) == 2
+    err = capsys.readouterr().err
+    assert "--step:" in err and "planar-path.nc" in err and "max_steps" in err and "Traceback" not in err
