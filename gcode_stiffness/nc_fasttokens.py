@@ -59,7 +59,7 @@ import numpy as np
 
 from gcode_stiffness.nc_blocks import Block, Word
 
-__all__ = ["iter_tokenize_fast", "tokenize_line_fast", "tokenize_lines_fast"]
+__all__ = ["FastBatch", "fast_batch", "iter_tokenize_fast", "tokenize_line_fast", "tokenize_lines_fast"]
 
 _FLOAT = r"-?(?:\d+\.?\d*|\.\d+)"
 # One word; group 1 is the letter, group 2 the number. (?![\d.]) keeps a number maximal and rejects
@@ -356,6 +356,146 @@ def tokenize_lines_fast(lines: Sequence[str], first_line: int = 1) -> list[Block
         for i, block in zip(odd, odd_blocks, strict=True):
             out[i] = block
         return out
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+
+
+# Hot-path slot of a letter in a FastBatch.hot tuple: X, Y, Z, G, F; N is allowed and ignored; others: -1.
+_HOT_SLOT = np.full(128, -1, dtype=np.int8)
+for _i, _c in enumerate("XYZGF"):
+    _HOT_SLOT[ord(_c)] = _i
+_HOT_SLOT[ord("N")] = 5
+_LAZY = object()  # a FastBatch entry whose Block is built on first use
+
+
+class FastBatch:
+    """The fast tokenizer's result for a batch of lines, shaped for the interpreter's hot loop.
+
+    Attributes
+    ----------
+    hot : list of (tuple or None)
+        Per line, ``(x, y, z, g, f)`` (the word values, ``None`` where absent) when the line is plain and made
+        only of X, Y, Z, G and F words (each at most once, after an optional N): the lines the interpreter's
+        hot loop can execute from these five numbers; ``None`` for every other line.
+
+    Notes
+    -----
+    :meth:`block` is the line's :class:`Block`, equal to ``tokenize_lines_fast(lines)[i]``. The Blocks of the
+    hot lines are built only when asked for (when the interpreter leaves its hot loop on such a line): for
+    CAM output, which is mostly such lines, building them was over half of the reader's tokenizing time.
+    """
+
+    __slots__ = ("_blocks", "_bounds", "_columns", "_first", "_letters", "_lines", "_plain_of_line", "_values", "hot")
+
+    def __init__(self) -> None:
+        self.hot: list = []
+        self._blocks: list = []
+
+    def __len__(self) -> int:
+        return len(self._blocks)
+
+    def block(self, i: int) -> Block | None:
+        """The Block of line ``i`` of the batch, or ``None`` where the strict tokenizer must decide."""
+        b = self._blocks[i]
+        if b is _LAZY:
+            p = self._plain_of_line[i]
+            a, z = self._bounds[p], self._bounds[p + 1]
+            words = tuple(map(Word, self._letters[a:z], self._values[a:z], self._columns[a:z]))
+            b = self._blocks[i] = Block(self._first + i, self._lines[i], words)
+        return b
+
+
+def fast_batch(lines: Sequence[str], first_line: int = 1) -> FastBatch:
+    """Tokenize consecutive lines at once for the interpreter (:class:`FastBatch`).
+
+    Parameters
+    ----------
+    lines : sequence of str
+        The lines, without their newlines.
+    first_line : int
+        1-based line number of ``lines[0]``.
+
+    Returns
+    -------
+    FastBatch
+    """
+    fb = FastBatch()
+    n = len(lines)
+    if n == 0:
+        return fb
+    plain, letters, numbers, columns, counts = _plain_tokens(lines)
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        values = list(map(float, numbers))
+        plain_idx = np.flatnonzero(plain)
+        k = plain_idx.size
+        per_line = counts[plain_idx]
+        bounds = np.zeros(k + 1, dtype=np.int64)
+        np.cumsum(per_line, out=bounds[1:])
+        # which plain lines the hot loop can take: X/Y/Z/G/F (and N) only, X, Y and Z at most once
+        slot = _HOT_SLOT[np.frombuffer("".join(letters).encode("ascii"), dtype=np.uint8)]
+        word_line = np.repeat(np.arange(k), per_line)
+        hot_ok = per_line > 0
+        hot_ok[word_line[slot < 0]] = False
+        for s in range(3):  # G and F twice already make a line not plain
+            lines_of = word_line[slot == s]
+            hot_ok[lines_of[1:][lines_of[1:] == lines_of[:-1]]] = False
+        # the hot tuples: one object column per slot, None where the line has no such word
+        value_obj = np.array(values, dtype=object) if values else np.zeros(0, dtype=object)
+        hot_word = hot_ok[word_line]
+        cols = []
+        for s in range(5):
+            col = np.full(k, None, dtype=object)
+            sel = hot_word & (slot == s)
+            col[word_line[sel]] = value_obj[sel]
+            cols.append(col[hot_ok].tolist())
+        hot_lines = plain_idx[hot_ok].tolist()
+        hot: list = [None] * n
+        _exhaust(map(hot.__setitem__, hot_lines, zip(*cols, strict=True)))
+        blocks: list = [None] * n
+        _exhaust(map(blocks.__setitem__, hot_lines, repeat(_LAZY)))
+        # Blocks of the other plain lines, in one batch; the odd lines through the per-line scanner
+        cold = np.flatnonzero(~hot_ok)
+        if cold.size:
+            keep = (~hot_word).tolist()
+            cold_letters = list(compress(letters, keep))
+            words = tuple(map(_new_word, repeat(Word, len(cold_letters))))
+            _exhaust(map(_set_letter, words, cold_letters))
+            _exhaust(map(_set_value, words, compress(values, keep)))
+            _exhaust(map(_set_column, words, compress(columns, keep)))
+            cb = np.zeros(cold.size + 1, dtype=np.int64)
+            np.cumsum(per_line[cold], out=cb[1:])
+            cbl = cb.tolist()
+            cold_lines = plain_idx[cold].tolist()
+            cold_blocks = list(map(_new_block, repeat(Block, len(cold_lines))))
+            columns_of_block = (
+                [first_line + i for i in cold_lines],
+                list(map(lines.__getitem__, cold_lines)),
+                list(map(words.__getitem__, map(slice, cbl[:-1], cbl[1:]))),
+                repeat(()),
+                repeat(False),
+                repeat(False),
+            )
+            for setter, column in zip(_block_setters, columns_of_block, strict=False):
+                _exhaust(map(setter, cold_blocks, column))
+            _exhaust(map(blocks.__setitem__, cold_lines, cold_blocks))
+        if k < n:
+            for i in np.flatnonzero(~plain).tolist():
+                blocks[i] = _tokenize_general(lines[i], first_line + i)
+        plain_of_line = np.zeros(n, dtype=np.int64)
+        plain_of_line[plain_idx] = np.arange(k)
+        fb.hot = hot
+        fb._blocks = blocks
+        fb._lines = lines
+        fb._first = first_line
+        fb._plain_of_line = plain_of_line
+        fb._letters = letters
+        fb._values = values
+        fb._columns = columns
+        fb._bounds = bounds
+        return fb
     finally:
         if gc_was_enabled:
             gc.enable()

@@ -42,6 +42,21 @@ RADIUS_TOL = {1.0: 0.00127, 25.4: 0.00005 * 25.4}
 PECK_RAPID_DELTA = 0.254
 ROW = 28  # numbers per row in the flat buffer
 BATCH_LINES = 8192  # lines read (and fast-tokenized) at a time
+
+
+class _NoBatch:
+    """Stands for a FastBatch where the fast tokenizer is off (or before the first batch): no lines."""
+
+    hot: tuple = ()
+
+    def __len__(self) -> int:
+        return 0
+
+    def block(self, i: int) -> None:
+        return None
+
+
+_NO_BATCH = _NoBatch()
 STREAK_ROWS = 16384  # hot rows collected before they are turned into full rows
 MAX_CALL_DEPTH = 200
 MAX_TURNS = 10_000
@@ -211,12 +226,12 @@ class Interpreter:
         self.fast_batch = None
         if fast_tokenizer is not None:
             try:
-                from gcode_stiffness.nc_fasttokens import tokenize_lines_fast
+                from gcode_stiffness.nc_fasttokens import fast_batch
 
-                self.fast_batch = tokenize_lines_fast
+                self.fast_batch = fast_batch
             except ImportError:  # pragma: no cover - the per-line tokenizer is enough
                 self.fast_batch = None
-        self._blk: list = []
+        self._blk = _NO_BATCH  # the fast tokenizer's FastBatch of the lines read last
         self._blk_base = 0
         self._sbuf = array("d")
         self._ss: tuple = ()
@@ -272,7 +287,7 @@ class Interpreter:
         executed = 0
         lines = self.lines
         nlines = 0
-        blk = self._blk
+        hot = self._blk.hot
         base = self._blk_base
         nblk = 0
         sbuf = self._sbuf
@@ -291,90 +306,67 @@ class Interpreter:
                     if self._get(i) is None:
                         break
                     nlines = len(lines)
-                    blk = self._blk
+                    hot = self._blk.hot
                     base = self._blk_base
-                    nblk = len(blk)
+                    nblk = len(hot)
                 executed += 1
                 j = i - base
-                b = blk[j] if 0 <= j < nblk else None
+                h = hot[j] if 0 <= j < nblk else None
                 done = False
-                if (
-                    b is not None
-                    and executed <= maxb
-                    and b.words
-                    and not b.comments
-                    and not b.block_delete
-                    and not b.percent
-                ):
-                    x = y = z = f = gv = None
-                    plain = True
-                    for w in b.words:
-                        letter = w.letter
-                        if letter == "X" and x is None:
-                            x = w.value
-                        elif letter == "Y" and y is None:
-                            y = w.value
-                        elif letter == "Z" and z is None:
-                            z = w.value
-                        elif letter == "G" and gv is None:
-                            gv = w.value
-                        elif letter == "F" and f is None:
-                            f = w.value
-                        elif letter != "N":
-                            plain = False  # another letter, or a repeated one (the general path reports it)
-                            break
-                    if plain:
-                        if not live and self.seen_content and not self.inverse_time:
-                            if not sbuf:
-                                self._capture()
-                            ss = self._ss
-                            pp = self.p
-                            p0, p1, p2 = pp[0], pp[1], pp[2]
-                            ox, oy, oz, tx, ty, tz = ss[6:12]
-                            feed = self.feed
-                            u = self.units
-                            motion_mode = self.motion
-                            incremental = self.incremental
-                            live = True
-                            moved = False
-                        if live:
-                            if gv is None:
-                                code = motion_mode
-                            elif gv == 1.0:
-                                code = 10
-                            elif gv == 0.0:
-                                code = 0
-                            else:
-                                code = -1
-                            if (
-                                (code == 10 or code == 0)
-                                and (motion_mode == 10 or motion_mode == 0)
-                                and not (x is None and y is None and z is None)
-                                and (x is None or -1e15 < x < 1e15)
-                                and (y is None or -1e15 < y < 1e15)
-                                and (z is None or -1e15 < z < 1e15)
-                            ):
-                                nfeed = feed if f is None else (f * u if 0.0 <= f < 1e15 else -1.0)
-                                if nfeed >= 0.0 and not (code == 10 and nfeed == 0.0):
-                                    if incremental:
-                                        if x is not None:
-                                            p0 = p0 + x * u
-                                        if y is not None:
-                                            p1 = p1 + y * u
-                                        if z is not None:
-                                            p2 = p2 + z * u
-                                    else:
-                                        if x is not None:
-                                            p0 = x * u
-                                        if y is not None:
-                                            p1 = y * u
-                                        if z is not None:
-                                            p2 = z * u
-                                    sext((i + 1.0, 0.0 if code == 0 else 1.0, p0, p1, p2, nfeed))
-                                    feed = nfeed
-                                    motion_mode = code
-                                    moved = True
-                                    done = True
+                # h: the line's X, Y, Z, G and F values when it has no other word (FastBatch.hot)
+                if h is not None and executed <= maxb:
+                    x, y, z, gv, f = h
+                    if not live and self.seen_content and not self.inverse_time:
+                        if not sbuf:
+                            self._capture()
+                        ss = self._ss
+                        pp = self.p
+                        p0, p1, p2 = pp[0], pp[1], pp[2]
+                        ox, oy, oz, tx, ty, tz = ss[6:12]
+                        feed = self.feed
+                        u = self.units
+                        motion_mode = self.motion
+                        incremental = self.incremental
+                        live = True
+                        moved = False
+                    if live:
+                        if gv is None:
+                            code = motion_mode
+                        elif gv == 1.0:
+                            code = 10
+                        elif gv == 0.0:
+                            code = 0
+                        else:
+                            code = -1
+                        if (
+                            (code == 10 or code == 0)
+                            and (motion_mode == 10 or motion_mode == 0)
+                            and not (x is None and y is None and z is None)
+                            and (x is None or -1e15 < x < 1e15)
+                            and (y is None or -1e15 < y < 1e15)
+                            and (z is None or -1e15 < z < 1e15)
+                        ):
+                            nfeed = feed if f is None else (f * u if 0.0 <= f < 1e15 else -1.0)
+                            if nfeed >= 0.0 and not (code == 10 and nfeed == 0.0):
+                                if incremental:
+                                    if x is not None:
+                                        p0 = p0 + x * u
+                                    if y is not None:
+                                        p1 = p1 + y * u
+                                    if z is not None:
+                                        p2 = p2 + z * u
+                                else:
+                                    if x is not None:
+                                        p0 = x * u
+                                    if y is not None:
+                                        p1 = y * u
+                                    if z is not None:
+                                        p2 = z * u
+                                sext((i + 1.0, 0.0 if code == 0 else 1.0, p0, p1, p2, nfeed))
+                                feed = nfeed
+                                motion_mode = code
+                                moved = True
+                                done = True
                 if done:
                     i += 1
                     if len(sbuf) >= slimit:
@@ -390,9 +382,9 @@ class Interpreter:
                     i = self._exec_line(i, lines[i])
                     executed = self.executed
                     nlines = len(lines)
-                    blk = self._blk
+                    hot = self._blk.hot
                     base = self._blk_base
-                    nblk = len(blk)
+                    nblk = len(hot)
                 if len(self.buf) >= limit:
                     yield from self._flush_full(chunk_moves)
                     yielded = True
@@ -727,7 +719,7 @@ class Interpreter:
         blk = None
         j = i - self._blk_base
         if 0 <= j < len(self._blk):
-            blk = self._blk[j]
+            blk = self._blk.block(j)
         elif self.fast is not None:
             blk = self.fast(text, i + 1)
         if blk is None:

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from gcode_stiffness.errors import NCProgramError
 from gcode_stiffness.nc_blocks import Block, Word
-from gcode_stiffness.nc_fasttokens import iter_tokenize_fast, tokenize_line_fast, tokenize_lines_fast
+from gcode_stiffness.nc_fasttokens import fast_batch, iter_tokenize_fast, tokenize_line_fast, tokenize_lines_fast
 
 ncprogram = pytest.importorskip("gcode_stiffness.ncprogram", reason="strict tokenizer (ncprogram) not available")
 tokenize_line_strict = ncprogram.tokenize_line_strict
@@ -175,3 +175,61 @@ def test_batch_with_few_and_many_odd_lines(odd_at):
     for i in odd_at:
         lines[i] = "(comment) G0 Z5" if i % 2 else "#1=2"
     assert tokenize_lines_fast(lines, 3) == [tokenize_line_fast(t, 3 + i) for i, t in enumerate(lines)]
+
+
+# ---------------------------------------------------------------- the interpreter's batches (FastBatch)
+
+
+def check_fast_batch(lines: list[str], first: int = 1) -> int:
+    """fast_batch's blocks equal tokenize_lines_fast's, built lazily or not, and ``hot`` holds exactly the
+    X/Y/Z/G/F values of the lines made of those words alone (each once, after an optional N)."""
+    ref = tokenize_lines_fast(lines, first)
+    fb = fast_batch(lines, first)
+    assert len(fb) == len(ref) == len(fb.hot)
+    n_hot = 0
+    for i, r in enumerate(ref):
+        h = fb.hot[i]
+        letters = [w.letter for w in r.words] if r is not None else []
+        eligible = (
+            r is not None and bool(r.words) and not r.comments and not r.block_delete and not r.percent
+            and set(letters) <= set("XYZGFN") and all(letters.count(c) <= 1 for c in "XYZGF")
+        )  # fmt: skip
+        if eligible:
+            values = {w.letter: w.value for w in r.words}
+            assert h == tuple(values.get(c) for c in "XYZGF"), (lines[i], h)
+            n_hot += 1
+        else:
+            assert h is None, (lines[i], h)
+        assert fb.block(i) == r, lines[i]
+        assert fb.block(i) == r  # a second call returns the cached block
+    return n_hot
+
+
+@pytest.mark.skipif(not CORPUS_FILES, reason=f"corpus not found at {CORPUS} (set GCODE_STIFFNESS_CORPUS)")
+def test_fast_batch_on_every_corpus_file():
+    hot = total = 0
+    for path in CORPUS_FILES:
+        lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+        for a in range(0, len(lines), 8192):
+            hot += check_fast_batch(lines[a : a + 8192], a + 1)
+        total += len(lines)
+    assert hot > 0.8 * total  # CAM output is mostly such lines
+
+
+generated_line = st.lists(st.tuples(blank, piece), max_size=6).map(lambda ps: "".join(a + b for a, b in ps))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(generated_line, max_size=30))
+def test_fast_batch_on_generated_lines(lines):
+    check_fast_batch(lines, 7)
+
+
+def test_fast_batch_hot_lines():
+    lines = ["G1 X1 Y2 F300", "N10 G0 Z-5", "X3", "G2 X1 Y1 I1 J0", "X1 X2", "G17", "", "(c)", "g1x.5"]
+    fb = fast_batch(lines)
+    assert fb.hot == [
+        (1.0, 2.0, None, 1.0, 300.0), (None, None, -5.0, 0.0, None), (3.0, None, None, None, None),
+        None, None, (None, None, None, 17.0, None), None, None, (0.5, None, None, 1.0, None),
+    ]  # fmt: skip
+    assert len(fast_batch([])) == 0
