@@ -272,9 +272,10 @@ class Interpreter:
     def run(self, lines, chunk_moves: int):
         """Interpret ``lines`` (an iterable of str), yielding MoveTables of at most ``chunk_moves`` rows.
 
-        The loop below inlines :meth:`_hot` for blocks of the batch tokenizer: while consecutive blocks take
-        that path (``live``) the program position stays in locals and each block appends six numbers to the
-        streak buffer (:meth:`_materialize` turns them into full rows, vectorised). Before any other block the
+        The loop below inlines :meth:`_hot` for the hot lines of the batch tokenizer (``FastBatch.hot``: their
+        X, Y, Z, G and F values, no Block needed): while consecutive lines take that path (``live``) the program
+        position stays in locals and each line appends six numbers to the streak buffer (:meth:`_materialize`
+        turns them into full rows, vectorised); any other line is executed from its Block. Before any other block the
         locals are written back, and read again after it. :meth:`_hot` does the same for blocks from the
         per-line tokenizers; the corpus test checks that both tokenizers give identical tables.
         """
