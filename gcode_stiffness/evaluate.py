@@ -435,7 +435,7 @@ def evaluate(
     code = empty(n, dtype=np.int8)
     reachable = empty(n, dtype=bool)
     columns = {name: empty(n) for name in ("theta_base_max_deg", "theta_platform_max_deg", "condition_number")}
-    columns["min_strut_distance_mm"] = empty(n)  # stays NaN when no pair is checked
+    columns["min_strut_distance_mm"] = empty(n)  # NaN when no pair is checked
     setup = ConstraintSetup.of(machine, strut_pairs(all_pairs))
 
     def run(start: int) -> tuple[np.ndarray, dict[str, np.ndarray]] | None:
