@@ -52,7 +52,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from gcode_stiffness.frames import angles_from_rotation, rotation_matrix
-from gcode_stiffness.machine.chunks import map_chunks, shared_empty
+from gcode_stiffness.machine.chunks import map_chunks, shared_empty, tune_allocator
 from gcode_stiffness.machine.constraints import CONSTRAINT_KINDS, ConstraintSetup, chunk_constraints, strut_pairs
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model, tip_stiffness
@@ -67,8 +67,8 @@ LOAD_MODES = ("tangential", "x", "y", "z", "vector", "radial", "cutting")
 #: Steps per evaluation task: a few thousand keep a chunk's working set in cache. On the case study
 #: (1,000,000 steps, two processes) 8192 took 1.30 s, 4096 1.44 s, 2048 1.66 s and 16384 1.46 s.
 EVAL_CHUNK = 8192
-#: From this many steps on, the evaluation is spread over forked processes (below, forking costs more than it
-#: saves).
+#: From this many steps on, the evaluation is spread over forked processes (below, forking costs about as much
+#: as it saves, and it runs in the calling thread).
 FORK_MIN_STEPS = 65_536
 
 
@@ -178,6 +178,8 @@ class LoadSpec:
     def __post_init__(self) -> None:
         if self.mode not in LOAD_MODES:
             raise ValueError(f"load mode must be one of {LOAD_MODES}, got {self.mode!r}")
+        if self.mode == "vector" and not np.linalg.norm(np.asarray(self.vector, dtype=float)) > 0:
+            raise ValueError("load vector must not be zero")
 
     def describe(self) -> str:
         if self.mode == "vector":
@@ -280,7 +282,8 @@ class Summary:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Per-step results of :func:`evaluate`, batch-first arrays over N steps.
+    """Per-step results of :func:`evaluate`, batch-first arrays over N steps, all read-only (copy one to
+    change it).
 
     Attributes
     ----------
@@ -477,7 +480,13 @@ def evaluate(
         rows = np.flatnonzero(~ok)
         return rows + start, {key: arr[rows] for key, arr in v.items()}
 
-    bad_parts = [part for part in map_chunks(run, range(0, n, EVAL_CHUNK), processes=forked) if part is not None]
+    # below FORK_MIN_STEPS in this thread: threads were never faster over these chunks (16,384 steps: 37 ms
+    # serial, 47 ms on two threads, 48 ms forked; 65,536: 149, 155 and 112 ms)
+    tasks = range(0, n, EVAL_CHUNK)
+    if len(tasks) > 1:
+        tune_allocator()  # chunk after chunk of temporaries: reuse the heap (machine.chunks)
+    parts = map_chunks(run, tasks, processes=True) if forked else [run(start) for start in tasks]
+    bad_parts = [part for part in parts if part is not None]
     names = np.array([*CONSTRAINT_KINDS, "invalid_pose", "stiffness"], dtype=object)
     binding = names[code]
     for i, kind in enumerate(CONSTRAINT_KINDS):
@@ -492,6 +501,10 @@ def evaluate(
     margin_dict = {kind: margins[i] for i, kind in enumerate(CONSTRAINT_KINDS)}
     violations = find_violations(toolpath.line, machine, margin_dict, sparse, valid, all_pairs)
     summary = _summarise(toolpath, k_load, k_min, deflection, reachable, violations, weakest_lines)
+    # The results are read-only, like the frozen Evaluation holding them: those of a long program live in
+    # memory shared with the (finished) workers, which a later fork would share too.
+    for arr in (poses, dirs, k_load, k_min, deflection, lengths, reachable, binding, valid, margins, *columns.values()):
+        arr.flags.writeable = False
     return Evaluation(
         toolpath=toolpath,
         placement=placement,
@@ -563,6 +576,8 @@ def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: Machi
         return d
     if load.mode == "vector":
         v = np.asarray(load.vector, dtype=float)
+        if np.all(np.isfinite(v)) and np.any(v):
+            v = v / np.max(np.abs(v))  # so that the norm of (1e308, 1e308, 0) does not overflow
         norm = np.linalg.norm(v)
         if not norm > 0:
             raise ValueError("load vector must not be zero")

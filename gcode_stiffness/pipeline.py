@@ -17,7 +17,7 @@ from gcode_stiffness.evaluate import Evaluation, LoadSpec, Placement, evaluate
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model
 from gcode_stiffness.moves import MoveTable
-from gcode_stiffness.toolpath import Toolpath, interpolate
+from gcode_stiffness.toolpath import Toolpath, TooManyStepsError, interpolate
 from gcode_stiffness.units import DEG_PER_RAD, RAD_PER_DEG
 
 
@@ -118,12 +118,12 @@ def read_toolpath(
     )
     try:
         toolpath = interpolate(moves, step_mm=step_mm, chord_tol_mm=chord_tol_mm)
-    except ValueError as exc:  # too many steps for the step and chord tolerance asked for
+    except TooManyStepsError as exc:
         raise interpolation_error(program, exc) from None
     return ProgramRun(str(program), moves, toolpath, options)
 
 
-def interpolation_error(program: str | PathLike[str], exc: ValueError) -> GCodeStiffnessError:
+def interpolation_error(program: str | PathLike[str], exc: TooManyStepsError) -> GCodeStiffnessError:
     """The user's error for an interpolation that cannot be done (a step far too small for the program)."""
     from gcode_stiffness.errors import UsageError
 

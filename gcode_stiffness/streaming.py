@@ -29,7 +29,7 @@ from gcode_stiffness.evaluate import Evaluation, LoadSpec, Placement, Summary, V
 from gcode_stiffness.machine.spec import MachineSpec
 from gcode_stiffness.machine.stiffness import Model
 from gcode_stiffness.pipeline import ReaderOptions, interpolation_error
-from gcode_stiffness.toolpath import Toolpath, iter_interpolate
+from gcode_stiffness.toolpath import Toolpath, TooManyStepsError, iter_interpolate
 
 #: Moves per chunk read from the program.
 CHUNK_MOVES = 50_000
@@ -210,13 +210,13 @@ def stream_evaluations(
 
 
 def _interpolated(program: str | PathLike[str], paths: Iterator[Toolpath]) -> Iterator[Toolpath]:
-    """``paths``, with an interpolation that cannot be done turned into the user's error (the evaluation of a
-    chunk is outside: its own ValueErrors stay what they are)."""
+    """``paths``, with an interpolation that cannot be done turned into the user's error (the reader runs
+    inside ``paths`` too; its errors stay what they are)."""
     while True:
         try:
             path = next(paths)
         except StopIteration:
             return
-        except ValueError as exc:
+        except TooManyStepsError as exc:
             raise interpolation_error(program, exc) from None
         yield path

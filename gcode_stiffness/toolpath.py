@@ -252,6 +252,10 @@ def _check_options(step_mm: float, chord_tol_mm: float, step_rad: float | None) 
         raise ValueError(f"step_rad must be a positive finite angle, got {step_rad!r}")
 
 
+class TooManyStepsError(ValueError):
+    """The step and chord tolerance asked for would cut the path into more than ``max_steps`` steps."""
+
+
 def interpolate(
     moves: MoveTable,
     *,
@@ -293,7 +297,9 @@ def interpolate(
     Raises
     ------
     ValueError
-        If a step or tolerance is not positive and finite, or the path would exceed ``max_steps``.
+        If a step or tolerance is not positive and finite.
+    TooManyStepsError
+        (a ValueError) If the path would exceed ``max_steps``.
     """
     _check_options(step_mm, chord_tol_mm, step_rad)
     m = len(moves)
@@ -327,7 +333,7 @@ def interpolate(
     too_many = ~(count <= max_steps)  # also NaN and inf
     if too_many.any():
         worst = int(np.flatnonzero(too_many)[0])
-        raise ValueError(
+        raise TooManyStepsError(
             f"NC line {int(moves.line[worst])} alone needs more than max_steps={max_steps:,} steps: "
             "use a larger step or chord tolerance"
         )
@@ -337,7 +343,7 @@ def interpolate(
     total = lead + int(n.sum())
     if total > max_steps:
         worst = int(np.argmax(n))
-        raise ValueError(
+        raise TooManyStepsError(
             f"{total:,} steps exceed max_steps={max_steps:,} (NC line {int(moves.line[worst])} alone needs "
             f"{int(n[worst]):,}): use a larger step or chord tolerance, or smaller chunks"
         )

@@ -162,3 +162,18 @@ def test_evaluation_on_forked_processes_equals_the_serial_one(ingersoll, monkeyp
     for key, values in serial.constraints.items():
         assert np.array_equal(forked.constraints[key], values, equal_nan=True), key
     assert repr(forked.summary) == repr(serial.summary)
+
+
+def test_evaluation_arrays_are_read_only(ingersoll):
+    """Long programs' results live in memory shared with the forked workers (and with any later fork):
+    they are read-only, like the frozen Evaluation that holds them."""
+    ev = evaluate(path_of("G21 G90\nG0 X0 Y0 Z0\nG1 X50 F500\n", 5.0), ingersoll, Placement(0, 0, 900))
+    for name in ("poses", "load_dirs", "k_load", "k_min", "deflection_um", "lengths", "reachable", "binding"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(ev, name)[0] = 0
+    with pytest.raises(ValueError, match="read-only"):
+        ev.constraints["condition_number"][0] = 0
+    frame = ev.to_frame()  # the table is a copy, free to change
+    k0 = ev.k_load[0]
+    frame.loc[0, "k_load"] = -1.0
+    assert frame.loc[0, "k_load"] == -1.0 and ev.k_load[0] == k0

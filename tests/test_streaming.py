@@ -51,3 +51,19 @@ def test_dwell_at_a_chunk_start_keeps_the_cut_direction(ingersoll, tmp_path):
     dwell_chunk = [ev.load_dirs[ev.toolpath.motion == 4] for _, ev in streamed if (ev.toolpath.motion == 4).any()]
     assert dwell_chunk and (dwell_chunk[0] == dwell_whole).all()
     assert dwell_whole[0] == pytest.approx([1, 0, 0])
+
+
+def test_reader_errors_in_the_stream_keep_their_own_message(tmp_path, ingersoll):
+    """Only an interpolation with too many steps is the --step usage error; a bad reader setting met while
+    streaming stays the reader's error."""
+    from gcode_stiffness.errors import UsageError
+    from gcode_stiffness.pipeline import ReaderOptions
+    from gcode_stiffness.streaming import stream_evaluations
+
+    program = tmp_path / "p.nc"
+    program.write_text("G21 G90\nG0 X0 Y0 Z0\nG1 X10 F500\n")
+    with pytest.raises(UsageError, match="--step"):
+        list(stream_evaluations(program, ingersoll, ReaderOptions(), step_mm=1e-300))
+    with pytest.raises(ValueError, match="rapid") as info:
+        list(stream_evaluations(program, ingersoll, ReaderOptions(rapid_mm_per_min=-1.0)))
+    assert not isinstance(info.value, UsageError)

@@ -15,8 +15,10 @@ children in place) and each chunk's return value comes back pickled through a pi
 is safe: on Linux, from a process with no other Python thread (a lock held by another thread would stay locked
 in the child forever; the native thread pools of numpy's and scipy's BLAS libraries are fork-aware, and the
 children call nothing but numpy array operations). A share that cannot get a process (fork refused) runs in the
-parent; a child that fails for any reason has its chunks run again by the parent, so an error surfaces there
-with its own traceback; an exception in the parent (Ctrl-C, SIGTERM) kills the children.
+parent; a child that fails for any reason (an exception, a signal, a cut-off result) has its chunks run again by
+the parent, so an error surfaces there with its own traceback. An exception in the parent (Ctrl-C, the CLI's
+SIGTERM) kills the children; a parent killed outright takes them along (``PR_SET_PDEATHSIG``). SIGINT and SIGTERM
+are blocked across the fork, so the parent's handlers never run in a child.
 
 The allocator. Each chunk allocates and frees a few hundred numpy temporaries of 64 KB–7 MB. With glibc's
 default settings, arrays above the (adaptive) mmap threshold get fresh pages every time, and freed heap above
@@ -54,7 +56,7 @@ THREADS_ENV = "GCODE_STIFFNESS_THREADS"
 
 #: glibc ``mallopt`` settings for chunked kernels (module docstring): (parameter number, value in bytes).
 MALLOC_SETTINGS = ((-3, 32 << 20), (-1, 128 << 20))  # M_MMAP_THRESHOLD, M_TRIM_THRESHOLD
-_allocator_tuned = False
+_allocator_tuned: bool | None = None  # the outcome, once tried
 
 
 def kernel_threads(workers: int | None = None) -> int:
@@ -76,8 +78,12 @@ def tune_allocator() -> bool:
         Whether the settings are in force (False where the C library is not glibc or the environment chose).
     """
     global _allocator_tuned
-    if _allocator_tuned:
-        return True
+    if _allocator_tuned is None:
+        _allocator_tuned = _apply_malloc_settings()
+    return _allocator_tuned
+
+
+def _apply_malloc_settings() -> bool:
     if any(os.environ.get(k) for k in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES")):
         return False
     if not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc":
@@ -86,8 +92,7 @@ def tune_allocator() -> bool:
         mallopt = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").mallopt
     except (OSError, AttributeError):
         return False
-    _allocator_tuned = all(mallopt(ctypes.c_int(param), ctypes.c_int(value)) == 1 for param, value in MALLOC_SETTINGS)
-    return _allocator_tuned
+    return all(mallopt(ctypes.c_int(param), ctypes.c_int(value)) == 1 for param, value in MALLOC_SETTINGS)
 
 
 def run_chunks(run: Callable[[T], None], tasks: Sequence[T], workers: int | None = None) -> None:
@@ -175,9 +180,9 @@ def map_chunks(
         while children:
             pid, fd, share = children[0]
             payload = _read_all(fd)
-            _, status = os.waitpid(pid, 0)
+            exited_ok = _reap(pid)
             children.pop(0)
-            values = pickle.loads(payload) if os.waitstatus_to_exitcode(status) == 0 and payload else None
+            values = _unpickle(payload) if exited_ok else None
             if not isinstance(values, list) or len(values) != len(share):
                 values = [run(tasks[i]) for i in share]  # the child failed: run its chunks here
             for i, v in zip(share, values, strict=True):
@@ -188,6 +193,29 @@ def map_chunks(
             _quietly(os.waitpid, pid, 0)
             _quietly(os.close, fd)  # may already be closed by _read_all
     return results
+
+
+def _reap(pid: int) -> bool:
+    """Wait for a child; True unless it is known to have failed.
+
+    Where children are reaped automatically (SIGCHLD ignored) its exit status is lost; the complete payload
+    it wrote last is then the sign of success (checked by :func:`_unpickle`).
+    """
+    try:
+        _, status = os.waitpid(pid, 0)
+    except ChildProcessError:
+        return True
+    return os.waitstatus_to_exitcode(status) == 0
+
+
+def _unpickle(payload: bytes) -> object:
+    """The child's results, or None for an empty or cut-off payload (a child killed while writing)."""
+    if not payload:
+        return None
+    try:
+        return pickle.loads(payload)
+    except Exception:  # truncated or corrupt: the parent reruns the share
+        return None
 
 
 def _quietly(fn: Callable, *args) -> None:
@@ -204,18 +232,26 @@ def _fork_worker(run: Callable, tasks: Sequence, share: list[int]) -> tuple[int,
     Raises OSError (with no descriptor left open) when no pipe or process can be had.
     """
     read_fd, write_fd = os.pipe()
+    parent = os.getpid()
+    # Signals stay blocked across the fork until the child has its default handlers: a Ctrl-C or SIGTERM in
+    # between must not run the parent's handlers (and its finally blocks) in the child.
+    old_mask = signal.pthread_sigmask(signal.SIG_BLOCK, _FORK_SIGNALS)
     try:
         pid = os.fork()
     except OSError:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
         os.close(read_fd)
         os.close(write_fd)
         raise
     if pid == 0:  # child: never returns
         code = 1
         try:
+            for sig in _FORK_SIGNALS:
+                signal.signal(sig, signal.SIG_DFL)
+            _die_with_parent(parent)
+            signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
             os.close(read_fd)
             os.environ[THREADS_ENV] = "1"
-            signal.signal(signal.SIGINT, signal.SIG_DFL)
             data = pickle.dumps([run(tasks[i]) for i in share], protocol=pickle.HIGHEST_PROTOCOL)
             with os.fdopen(write_fd, "wb") as out:
                 out.write(data)
@@ -225,8 +261,24 @@ def _fork_worker(run: Callable, tasks: Sequence, share: list[int]) -> tuple[int,
                 traceback.print_exc(file=sys.stderr)
         finally:
             os._exit(code)
+    signal.pthread_sigmask(signal.SIG_SETMASK, old_mask)
     os.close(write_fd)
     return pid, read_fd
+
+
+_FORK_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent: int) -> None:
+    """Have the kernel kill this child if the parent dies first (a SIGTERM without a handler, a crash), so no
+    worker goes on computing for nobody."""
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL))
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the request
+        os._exit(1)
 
 
 def _read_all(fd: int) -> bytes:

@@ -363,6 +363,14 @@ def _kernel(
     c: ConstraintSetup, poses: Array, want: set[str] | frozenset[str]
 ) -> tuple[dict[str, Array], dict[str, Array]]:
     """Values (batch-first) and margins for one chunk of finite poses."""
+    # far-out poses overflow inside (squares of 1e200 mm); NaN/inf values and margins carry that, not warnings
+    with np.errstate(all="ignore"):
+        return _kernel_body(c, poses, want)
+
+
+def _kernel_body(
+    c: ConstraintSetup, poses: Array, want: set[str] | frozenset[str]
+) -> tuple[dict[str, Array], dict[str, Array]]:
     a_, b_, c_ = poses[:, 3], poses[:, 4], poses[:, 5]
     ca, sa, cb, sb, cc, sc = np.cos(a_), np.sin(a_), np.cos(b_), np.sin(b_), np.cos(c_), np.sin(c_)
     # R = Rz(c) Ry(b) Rx(a), entries r[i][j] as (n,) arrays (see frames.rotation_matrix)

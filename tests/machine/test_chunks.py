@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import textwrap
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -97,6 +102,67 @@ def test_an_exception_in_the_parent_kills_the_children():
         os.kill(int(child_pid[0]), 0)
 
 
+@needs_fork
+def test_children_reaped_automatically_still_count(monkeypatch):
+    """With SIGCHLD ignored the kernel reaps the workers and waitpid has no status to give."""
+    old = signal.signal(signal.SIGCHLD, signal.SIG_IGN)
+    try:
+        out = shared_empty(100)
+        results = map_chunks(_square_into(out), range(10), workers=2, processes=True)
+    finally:
+        signal.signal(signal.SIGCHLD, old)
+    assert np.array_equal(out, np.arange(100) ** 2)
+    assert len({r[1] for r in results}) == 2
+
+
+@needs_fork
+def test_a_cut_off_payload_has_the_share_rerun(monkeypatch):
+    read_all = chunks._read_all
+    monkeypatch.setattr(chunks, "_read_all", lambda fd: read_all(fd)[:-3])
+    out = shared_empty(100)
+    results = map_chunks(_square_into(out), range(10), workers=2, processes=True)
+    assert np.array_equal(out, np.arange(100) ** 2)
+    assert {r[1] for r in results} == {os.getpid()}
+
+
+@needs_fork
+def test_workers_die_with_their_parent(tmp_path):
+    """A parent killed outright (no handler can run) takes its workers along (PR_SET_PDEATHSIG)."""
+    pid_file = tmp_path / "child.pid"
+    script = textwrap.dedent(f"""
+        import os, signal, sys, time
+        sys.path.insert(0, {str(Path(__file__).resolve().parents[2])!r})
+        from gcode_stiffness.machine.chunks import map_chunks
+        parent = os.getpid()
+        def run(i):
+            if os.getpid() != parent:
+                open({str(pid_file)!r}, "w").write(str(os.getpid()))
+                time.sleep(60)
+                return i
+            while not os.path.exists({str(pid_file)!r}):
+                time.sleep(0.01)
+            time.sleep(0.2)
+            os.kill(parent, signal.SIGKILL)
+        map_chunks(run, range(2), workers=2, processes=True)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+    child = int(pid_file.read_text())
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and _alive(child):
+        time.sleep(0.05)
+    assert not _alive(child)
+
+
+def _alive(pid: int) -> bool:
+    """Running (a zombie waiting for its new parent to reap it counts as gone)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
 def test_threads_are_used_when_another_thread_is_running(monkeypatch):
     """Forking a process with other threads could leave a lock held forever in the child."""
     stop = threading.Event()
@@ -127,10 +193,10 @@ def test_shared_empty_shapes_and_dtypes():
 
 
 def test_allocator_tuning_is_skipped_when_the_environment_chose(monkeypatch):
-    monkeypatch.setattr(chunks, "_allocator_tuned", False)
+    monkeypatch.setattr(chunks, "_allocator_tuned", None)
     monkeypatch.setenv("MALLOC_TRIM_THRESHOLD_", "1000000")
     assert chunks.tune_allocator() is False
-    assert chunks._allocator_tuned is False
+    assert chunks._allocator_tuned is False  # remembered: not tried again
 
 
 @pytest.mark.skipif(
@@ -140,6 +206,6 @@ def test_allocator_tuning_is_skipped_when_the_environment_chose(monkeypatch):
 def test_allocator_tuning_applies_once_on_glibc(monkeypatch):
     for key in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_", "GLIBC_TUNABLES"):
         monkeypatch.delenv(key, raising=False)
-    monkeypatch.setattr(chunks, "_allocator_tuned", False)
+    monkeypatch.setattr(chunks, "_allocator_tuned", None)
     assert chunks.tune_allocator() is True
     assert chunks.tune_allocator() is True  # the second call is a no-op
