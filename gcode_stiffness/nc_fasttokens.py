@@ -49,10 +49,10 @@ large CAM files: about 420,000 lines/s in batches, 130,000 lines/s line by line
 from __future__ import annotations
 
 import gc
+import operator
 import re
 from collections import deque
 from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
 from itertools import compress, islice, repeat
 
 import numpy as np
@@ -309,57 +309,56 @@ def tokenize_lines_fast(lines: Sequence[str], first_line: int = 1) -> list[Block
     if n == 0:
         return []
     plain, letters, numbers, columns, counts = _plain_tokens(lines)
-    with _gc_paused():
-        blocks: list[Block | None] = [None] * n
-        plain_idx = np.flatnonzero(plain)
-        _build_blocks(blocks, lines, first_line, plain_idx, counts[plain_idx], letters, map(float, numbers), columns)
-        for i in np.flatnonzero(~plain).tolist():
-            blocks[i] = _tokenize_general(lines[i], first_line + i)
-        return blocks
-
-
-@contextmanager
-def _gc_paused():
-    """The garbage collector off while many acyclic Word and Block objects are built (its generation-0 passes
-    over a growing heap of fresh objects otherwise cost more than building them)."""
-    was_enabled = gc.isenabled()
+    gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
-        yield
+        plain_list = plain.tolist()
+        odd = [] if all(plain_list) else list(compress(range(n), map(operator.not_, plain_list)))
+        odd_blocks = [_tokenize_general(lines[i], first_line + i) for i in odd]
+        values = list(map(float, numbers))
+        words = tuple(map(_new_word, repeat(Word, len(letters))))
+        _exhaust(map(_set_letter, words, letters))
+        _exhaust(map(_set_value, words, values))
+        _exhaust(map(_set_column, words, columns))
+        k = n - len(odd)
+        bounds = np.zeros(k + 1, dtype=np.int64)
+        np.cumsum(counts[plain] if odd else counts, out=bounds[1:])
+        b = bounds.tolist()
+        # Slices of a tuple are tuples: one allocation per line.
+        word_tuples = list(map(words.__getitem__, map(slice, b[:-1], b[1:])))
+        few = len(odd) * 16 < n  # then delete and insert the odd lines in place (C-level moves)
+        if not odd:
+            plain_lines: Sequence[str] = lines
+            numbers_of_line: Sequence[int] = range(first_line, first_line + n)
+        elif few:
+            plain_lines = list(lines)
+            numbers_of_line = list(range(first_line, first_line + n))
+            for i in reversed(odd):
+                del plain_lines[i]
+                del numbers_of_line[i]
+        else:
+            idx_list = np.flatnonzero(plain).tolist()
+            plain_lines = list(map(lines.__getitem__, idx_list))
+            numbers_of_line = [first_line + i for i in idx_list]
+        blocks = list(map(_new_block, repeat(Block, k)))
+        columns_of_block = (numbers_of_line, plain_lines, word_tuples, repeat(()), repeat(False), repeat(False))
+        for setter, column in zip(_block_setters, columns_of_block, strict=True):
+            _exhaust(map(setter, blocks, column))
+        if not odd:
+            return blocks
+        if few:
+            for i, block in zip(odd, odd_blocks, strict=True):
+                blocks.insert(i, block)
+            return blocks
+        out: list[Block | None] = [None] * n
+        for i, block in zip(idx_list, blocks, strict=True):
+            out[i] = block
+        for i, block in zip(odd, odd_blocks, strict=True):
+            out[i] = block
+        return out
     finally:
-        if was_enabled:
+        if gc_was_enabled:
             gc.enable()
-
-
-def _build_blocks(blocks, lines, first_line, line_idx, per_line, letters, values, columns) -> None:
-    """Build the Blocks of the plain lines ``line_idx`` in bulk into ``blocks``.
-
-    ``per_line`` is their word count; ``letters``, ``values``, ``columns`` (iterables) their words in order.
-    Words and Blocks are made through their slot descriptors, a C-level loop per field.
-    """
-    if not line_idx.size:
-        return
-    letters = list(letters)
-    words = tuple(map(_new_word, repeat(Word, len(letters))))
-    _exhaust(map(_set_letter, words, letters))
-    _exhaust(map(_set_value, words, values))
-    _exhaust(map(_set_column, words, columns))
-    bounds = np.zeros(line_idx.size + 1, dtype=np.int64)
-    np.cumsum(per_line, out=bounds[1:])
-    b = bounds.tolist()
-    idx = line_idx.tolist()
-    new_blocks = list(map(_new_block, repeat(Block, len(idx))))
-    columns_of_block = (
-        [first_line + i for i in idx],
-        list(map(lines.__getitem__, idx)),
-        list(map(words.__getitem__, map(slice, b[:-1], b[1:]))),  # slices of a tuple are tuples
-        repeat(()),
-        repeat(False),
-        repeat(False),
-    )
-    for setter, column in zip(_block_setters, columns_of_block, strict=False):
-        _exhaust(map(setter, new_blocks, column))
-    _exhaust(map(blocks.__setitem__, idx, new_blocks))
 
 
 # Hot-path slot of a letter in a FastBatch.hot tuple: X, Y, Z, G, F; N is allowed and ignored; others: -1.
@@ -426,7 +425,9 @@ def fast_batch(lines: Sequence[str], first_line: int = 1) -> FastBatch:
     if n == 0:
         return fb
     plain, letters, numbers, columns, counts = _plain_tokens(lines)
-    with _gc_paused():
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
         values = list(map(float, numbers))
         plain_idx = np.flatnonzero(plain)
         k = plain_idx.size
@@ -459,10 +460,27 @@ def fast_batch(lines: Sequence[str], first_line: int = 1) -> FastBatch:
         cold = np.flatnonzero(~hot_ok)
         if cold.size:
             keep = (~hot_word).tolist()
-            _build_blocks(
-                blocks, lines, first_line, plain_idx[cold], per_line[cold],
-                compress(letters, keep), compress(values, keep), compress(columns, keep),
-            )  # fmt: skip
+            cold_letters = list(compress(letters, keep))
+            words = tuple(map(_new_word, repeat(Word, len(cold_letters))))
+            _exhaust(map(_set_letter, words, cold_letters))
+            _exhaust(map(_set_value, words, compress(values, keep)))
+            _exhaust(map(_set_column, words, compress(columns, keep)))
+            cb = np.zeros(cold.size + 1, dtype=np.int64)
+            np.cumsum(per_line[cold], out=cb[1:])
+            cbl = cb.tolist()
+            cold_lines = plain_idx[cold].tolist()
+            cold_blocks = list(map(_new_block, repeat(Block, len(cold_lines))))
+            columns_of_block = (
+                [first_line + i for i in cold_lines],
+                list(map(lines.__getitem__, cold_lines)),
+                list(map(words.__getitem__, map(slice, cbl[:-1], cbl[1:]))),
+                repeat(()),
+                repeat(False),
+                repeat(False),
+            )
+            for setter, column in zip(_block_setters, columns_of_block, strict=False):
+                _exhaust(map(setter, cold_blocks, column))
+            _exhaust(map(blocks.__setitem__, cold_lines, cold_blocks))
         if k < n:
             for i in np.flatnonzero(~plain).tolist():
                 blocks[i] = _tokenize_general(lines[i], first_line + i)
@@ -478,6 +496,9 @@ def fast_batch(lines: Sequence[str], first_line: int = 1) -> FastBatch:
         fb._columns = columns
         fb._bounds = bounds
         return fb
+    finally:
+        if gc_was_enabled:
+            gc.enable()
 
 
 def iter_tokenize_fast(
