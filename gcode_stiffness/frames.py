@@ -54,6 +54,45 @@ def rotation_matrix(a: ArrayLike, b: ArrayLike, c: ArrayLike) -> Array:
     return r
 
 
+def tool_axes(poses: ArrayLike, spindle_axis: ArrayLike = (0.0, 0.0, 1.0)) -> Array:
+    """The tool axis of every pose, ``R(a, b, c)·s`` with ``R = Rz(c)·Ry(b)·Rx(a)``, without building the matrices
+    (a third of the work of :func:`rotation_matrix`, none for poses without a tilt).
+
+    Parameters
+    ----------
+    poses : array_like, shape (N, 6)
+        Poses [mm, rad], in the frame the axes are wanted in (machine-frame poses from
+        :func:`gcode_stiffness.work_offset.to_machine` give machine-frame axes).
+    spindle_axis : array_like, shape (3,)
+        Spindle axis in the platform frame, from the tip toward the spindle (``MachineSpec.spindle_axis``;
+        default ẑ, the third column of :func:`rotation_matrix`).
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        Unit tool axes (written out: a 3-axis program's yaw leaves a vertical spindle axis as it is).
+    """
+    p = np.asarray(poses, dtype=float)
+    s = np.asarray(spindle_axis, dtype=float)
+    s = s / np.linalg.norm(s)
+    n = p.shape[0]
+    out = np.empty((n, 3))
+    a, b, c = p[:, 3], p[:, 4], p[:, 5]
+    if not (np.any(a) or np.any(b)) and s[0] == 0.0 and s[1] == 0.0:
+        out[:] = s  # a yaw about the spindle's own (vertical) axis does not move it
+        return out
+    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
+    # Rx(a)·s
+    x1, y1, z1 = s[0], ca * s[1] - sa * s[2], sa * s[1] + ca * s[2]
+    # Ry(b)·…
+    x2, z2 = cb * x1 + sb * z1, -sb * x1 + cb * z1
+    # Rz(c)·…
+    out[:, 0] = cc * x2 - sc * y1
+    out[:, 1] = sc * x2 + cc * y1
+    out[:, 2] = z2
+    return out
+
+
 def angles_from_rotation(r: ArrayLike) -> Array:
     """Inverse of :func:`rotation_matrix`: the angles ``(a, b, c)`` [rad] of ``R = Rz(c)·Ry(b)·Rx(a)``.
 

@@ -168,7 +168,7 @@ class Toolpath:
         arc steps (and those with no direction: rotary-only moves) are ``contour``; feed legs of canned cycles are
         ``cycle``; dwells ``dwell``; the rest (not at feed rate) ``rapid``.
         """
-        from gcode_stiffness.frames import rotation_matrix
+        from gcode_stiffness.frames import tool_axes
         from gcode_stiffness.ncprogram.moves import CYCLE
 
         kind = np.full(len(self), STEP_RAPID, dtype=np.int8)
@@ -179,8 +179,10 @@ class Toolpath:
         kind[self.motion == DWELL] = STEP_DWELL
         rows = np.flatnonzero(feed)
         if rows.size:
-            axis = rotation_matrix(self.poses[rows, 3], self.poses[rows, 4], self.poses[rows, 5])[:, :, 2]
-            along = np.abs(np.einsum("ij,ij->i", axis, self.tangent[rows]))
+            if np.any(self.poses[:, 3]) or np.any(self.poses[:, 4]):
+                along = np.abs(np.einsum("ij,ij->i", tool_axes(self.poses[rows]), self.tangent[rows]))  # R·ẑ
+            else:  # no tilt anywhere: the axis is ẑ, and ẑ·t is t_z exactly
+                along = np.abs(self.tangent[rows, 2])
             with np.errstate(invalid="ignore"):
                 plunge = along >= math.cos(math.radians(PLUNGE_ANGLE_DEG)) - 1e-12  # NaN (no direction): contour
             kind[rows[plunge]] = STEP_PLUNGE

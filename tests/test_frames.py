@@ -39,3 +39,17 @@ def test_angles_round_trip_and_transform_inverse():
     pts = rng.normal(size=(40, 5, 3))
     moved = frames.transform_points(t, pts)
     np.testing.assert_allclose(frames.transform_points(frames.invert(t), moved), pts, atol=1e-12)
+
+
+def test_tool_axes_are_the_rotated_spindle_axis_without_the_matrices():
+    """``tool_axes`` is ``R(a, b, c)·s`` (the third column of R for s = ẑ), for tilted poses and a tilted spindle, and
+    exactly s for poses that only turn about Z (the shortcut taken when no pose tilts)."""
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(-100, 100, (60, 3)), rng.uniform(-1.4, 1.4, (60, 3))])
+    r = frames.rotation_matrix(poses[:, 3], poses[:, 4], poses[:, 5])
+    np.testing.assert_allclose(frames.tool_axes(poses), r[:, :, 2], rtol=0, atol=1e-15)
+    spindle = np.array([0.1, -0.2, 1.0])
+    np.testing.assert_allclose(frames.tool_axes(poses, spindle), r @ (spindle / np.linalg.norm(spindle)), atol=1e-15)
+    yaw_only = poses.copy()
+    yaw_only[:, 3:5] = 0.0
+    assert np.array_equal(frames.tool_axes(yaw_only), np.tile([0.0, 0.0, 1.0], (60, 1)))

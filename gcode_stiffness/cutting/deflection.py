@@ -47,6 +47,7 @@ from gcode_stiffness.cutting.forces import (
     mean_force_terms,
     plunge_force_terms,
 )
+from gcode_stiffness.frames import tool_axes
 from gcode_stiffness.toolpath import Toolpath
 from gcode_stiffness.units import UM_PER_MM
 from gcode_stiffness.work_offset import Placement, directions_to_machine, to_machine
@@ -199,42 +200,6 @@ class CuttingResult:
         )
 
     step_line: NDArray[np.int64]
-
-
-def tool_axes(poses_in_machine: ArrayLike, spindle_axis: ArrayLike = (0.0, 0.0, 1.0)) -> Array:
-    """The tool axis of every step, ``R(a, b, c)·s`` with ``R = Rz(c)·Ry(b)·Rx(a)``, machine frame.
-
-    Parameters
-    ----------
-    poses_in_machine : array_like, shape (N, 6)
-        Machine-frame poses [mm, rad] (:func:`gcode_stiffness.work_offset.to_machine`).
-    spindle_axis : array_like, shape (3,)
-        Spindle axis in the platform frame, from the tip toward the spindle (``MachineSpec.spindle_axis``).
-
-    Returns
-    -------
-    ndarray, shape (N, 3)
-        Unit tool axes (written out: a 3-axis program's yaw leaves a vertical spindle axis as it is).
-    """
-    p = np.asarray(poses_in_machine, dtype=float)
-    s = np.asarray(spindle_axis, dtype=float)
-    s = s / np.linalg.norm(s)
-    n = p.shape[0]
-    out = np.empty((n, 3))
-    a, b, c = p[:, 3], p[:, 4], p[:, 5]
-    if not (np.any(a) or np.any(b)) and s[0] == 0.0 and s[1] == 0.0:
-        out[:] = s  # a yaw about the spindle's own (vertical) axis does not move it
-        return out
-    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
-    # Rx(a)·s
-    x1, y1, z1 = s[0], ca * s[1] - sa * s[2], sa * s[1] + ca * s[2]
-    # Ry(b)·…
-    x2, z2 = cb * x1 + sb * z1, -sb * x1 + cb * z1
-    # Rz(c)·…
-    out[:, 0] = cc * x2 - sc * y1
-    out[:, 1] = sc * x2 + cc * y1
-    out[:, 2] = z2
-    return out
 
 
 def machine_directions(

@@ -55,7 +55,7 @@ from numpy.typing import NDArray
 
 from gcode_stiffness.cutting.conditions import MAX_DEPTH_DIAMETERS, CuttingConditions, ToolConditions
 from gcode_stiffness.errors import GCodeStiffnessError, ParameterError
-from gcode_stiffness.frames import rotation_matrix
+from gcode_stiffness.frames import tool_axes
 from gcode_stiffness.toolpath import STEP_CONTOUR, STEP_PLUNGE, Toolpath
 
 __all__ = [
@@ -305,7 +305,7 @@ def _check_three_axis(path: Toolpath, cutting: NDArray[np.bool_]) -> None:
             "the stock is in the program's frame"
         )
     p = path.poses[rows]
-    axis = rotation_matrix(p[:, 3], p[:, 4], p[:, 5])[:, :, 2]  # R·ẑ
+    axis = tool_axes(p)  # R·ẑ
     tilted = np.flatnonzero(np.linalg.norm(axis - np.array([0.0, 0.0, 1.0]), axis=1) > _AXIS_TOL)
     if tilted.size:
         k = rows[tilted[0]]

@@ -29,7 +29,7 @@ from gcode_stiffness.evaluate.kernel import (
     evaluate_rows,
     violation_values,
 )
-from gcode_stiffness.evaluate.loads import filled_rows, load_directions, tangent_sources
+from gcode_stiffness.evaluate.loads import filled_rows, finite_rows, load_directions, tangent_sources
 from gcode_stiffness.evaluate.results import (
     Evaluation,
     SparseValues,
@@ -189,7 +189,8 @@ class _CuttingPass:
         return _CuttingPass(settings.cutting.prepare(toolpath), toolpath, machine.spindle_axis)
 
     def rows(self, poses_in_machine: Array, feed_dir: Array, compliance: Array, rows: tuple[int, int]) -> None:
-        from gcode_stiffness.cutting.deflection import response_rows, tool_axes
+        from gcode_stiffness.cutting.deflection import response_rows
+        from gcode_stiffness.frames import tool_axes
 
         lo, hi = rows
         axis = tool_axes(poses_in_machine, self.spindle_axis)
@@ -203,7 +204,7 @@ class _CuttingPass:
 
 def _last_cutting_tangent(toolpath: Toolpath, placement: Placement, previous: Array | None) -> Array | None:
     """The machine-frame feed direction of the path's last cutting step that has one (else ``previous``)."""
-    cut = np.flatnonzero(toolpath.cutting & np.all(np.isfinite(toolpath.tangent), axis=1))
+    cut = np.flatnonzero(toolpath.cutting & finite_rows(toolpath.tangent))
     if not cut.size:
         return previous
     last = int(cut[-1])

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gcode_stiffness.errors import ParameterError
-from gcode_stiffness.frames import rotation_matrix
+from gcode_stiffness.frames import tool_axes
 from gcode_stiffness.machine.spec import MachineSpec
 
 Array = NDArray[np.float64]
@@ -163,7 +163,7 @@ def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: Machi
         return np.broadcast_to(v / np.linalg.norm(v), (n, 3)).copy()
     if load.mode == "tangential":
         return _normalise(tangent)
-    axis = tool_axis(poses, machine.spindle_axis)
+    axis = tool_axes(poses, machine.spindle_axis)
     if load.mode == "radial":
         toward = np.zeros((n, 3))
         toward[:, 0] = load.point[0] - poses[:, 0]
@@ -178,27 +178,19 @@ def load_directions(load: LoadSpec, poses: Array, tangent: Array, machine: Machi
     return _normalise(-f_t * feed + f_r * radial + f_a * axis)
 
 
-def tool_axis(poses: Array, spindle_axis: Array) -> Array:
-    """The spindle axis in the machine frame at each pose, from the tip toward the spindle, shape (N, 3)."""
-    axis = np.asarray(spindle_axis, dtype=float)
-    turned = np.any(poses[:, 3:] != 0, axis=1)
-    out = np.broadcast_to(axis, (poses.shape[0], 3)).copy()
-    if turned.any():
-        p = poses[turned]
-        out[turned] = rotation_matrix(p[:, 3], p[:, 4], p[:, 5]) @ axis
-    return out
-
-
 def _normalise(v: Array) -> Array:
     """Unit rows; NaN where the largest component is 1e-12 or less (no direction) or not finite.
 
     Rows whose norm would underflow or overflow (components near 1e-200 or 1e200) are scaled by their largest
     component first, so they keep their direction; the others are divided by their norm as they are.
     """
-    scale = np.max(np.abs(v), axis=1)
-    ok = (scale > 1e-12) & np.isfinite(scale)
+    # Column by column: numpy's reductions along an axis of length 3 cost four times these (the same values: the
+    # norm sums x², y², z² in that order, as ``np.linalg.norm`` does).
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore", under="ignore"):
-        norm = np.linalg.norm(v, axis=1)
+        scale = np.maximum(np.maximum(np.abs(x), np.abs(y)), np.abs(z))
+        ok = (scale > 1e-12) & np.isfinite(scale)
+        norm = np.sqrt(x * x + y * y + z * z)
         out = v / norm[:, None]
         extreme = ok & ~((norm > 1e-150) & (norm < 1e150))
         if extreme.any():
@@ -206,6 +198,12 @@ def _normalise(v: Array) -> Array:
             out[extreme] = w / np.linalg.norm(w, axis=1)[:, None]
     out[~ok] = np.nan
     return out
+
+
+def finite_rows(v: Array) -> NDArray[np.bool_]:
+    """Rows of ``v`` (shape (N, 3)) whose three entries are finite, shape (N,) (column by column: four times faster
+    than ``np.isfinite(v).all(axis=1)``, whose reduction along an axis of 3 is slow)."""
+    return np.isfinite(v[:, 0]) & np.isfinite(v[:, 1]) & np.isfinite(v[:, 2])
 
 
 def tangent_sources(tangent: Array, cutting: NDArray[np.bool_], *, continues: bool = False) -> NDArray[np.int64] | None:
@@ -227,7 +225,7 @@ def tangent_sources(tangent: Array, cutting: NDArray[np.bool_], *, continues: bo
         Source step per step (itself where it has a tangent; −1: the earlier chunk's); None when nothing needs
         or can be filled.
     """
-    own = np.isfinite(tangent).all(axis=1)
+    own = finite_rows(tangent)
     source = own & cutting
     if own.all() or (not source.any() and not continues):
         return None
