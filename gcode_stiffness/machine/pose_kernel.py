@@ -66,8 +66,10 @@ MIN_STRUT_LENGTH_RATIO = 1e-9
 KINDS = ("strut_length", "base_joint_angle", "platform_joint_angle", "strut_interference", "singularity")
 #: Binding codes: an index into ``KINDS``, then a non-finite pose, then a singular stiffness.
 BINDING_CODES = (*KINDS, "invalid_pose", "stiffness")
-#: Poses per block (the SIMD loops' length): 64 fills the vector units and keeps the scratch (~0.3 MB) in L2.
-BLOCK = 64
+#: Poses per block (the SIMD loops' length). 256 rather than 64: 5 % less CPU a pose on this project's 2-core
+#: machine (rigid 670 against 710–770 ns, truss 795 against 830–890; 128 and 512 no better): the set-up and
+#: remainder of its hundreds of loops paid a quarter as often, though the scratch (~1.2 MB) no longer fits in L2.
+BLOCK = 256
 
 _DEG_PER_RAD = 180.0 / math.pi  # as numpy.degrees
 _SIMD_LAGUERRE_STEPS = 6  # steps taken for every pose of a block; the few not settled by then go on alone
