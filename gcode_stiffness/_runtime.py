@@ -18,12 +18,18 @@ Executors
     Tasks and results travel pickled to a local process pool (``forkserver``: workers do not inherit the
     parent's threads) or a ``dask.distributed`` scheduler; they share no memory, so they run whole programs or
     batches of placement candidates, not chunks of one evaluation. Their workers run kernels on one thread.
+
+:func:`read_ahead` runs a producer (the NC reader and interpolation of a streamed run) in a thread of its own, a
+bounded number of items ahead of the consumer, when the caller asks for it: the reader is Python and holds the GIL,
+the evaluation's kernels release it, so the two overlap on two cores.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+import queue
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TypeVar
 
@@ -179,3 +185,57 @@ def default_executor() -> Executor:
     thread for one worker."""
     n = default_workers()
     return SERIAL if n <= 1 else ThreadExecutor(n)
+
+
+def read_ahead(items: Iterable[T], depth: int) -> Iterator[T]:
+    """``items`` in their order, produced by a thread of their own up to ``depth`` items ahead of the consumer.
+
+    ``depth`` 0 (or less) iterates ``items`` in the calling thread. An exception of the producer is raised in the
+    consumer where the item it prevented would have come (the items before it have been yielded). Closing the
+    returned generator (an error or Ctrl-C in the consumer) stops the producer at its next item, closes
+    ``items`` in the producer's thread and waits for it, so no thread outlives the iteration.
+    """
+    if depth <= 0:
+        yield from items
+        return
+    source = iter(items)
+    channel: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(entry) -> bool:
+        while not stop.is_set():
+            try:
+                channel.put(entry, timeout=0.05)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def produce() -> None:
+        try:
+            for item in source:
+                if not put((0, item)):
+                    return
+        except BaseException as exc:  # handed to the consumer, which raises it
+            put((1, exc))
+        else:
+            put((2, None))
+        finally:
+            close = getattr(source, "close", None)
+            if close is not None:
+                close()
+
+    thread = threading.Thread(target=produce, name="gcode-stiffness-read-ahead", daemon=True)
+    thread.start()
+    try:
+        while True:
+            kind, item = channel.get()
+            if kind == 0:
+                yield item
+            elif kind == 1:
+                raise item
+            else:
+                return
+    finally:
+        stop.set()
+        thread.join()

@@ -88,3 +88,50 @@ def test_executor_arrays_are_plain_writable_arrays():
     a = SERIAL.empty((3, 4), dtype=np.int8)
     assert a.shape == (3, 4) and a.dtype == np.int8 and a.flags.writeable
     assert ThreadExecutor(2).empty(0).shape == (0,)
+
+
+def test_read_ahead_yields_the_items_in_order_from_another_thread():
+    threads = []
+
+    def items():
+        for i in range(50):
+            threads.append(threading.get_ident())
+            yield i
+
+    assert list(chunks.read_ahead(items(), 2)) == list(range(50))
+    assert set(threads) == {threads[0]} and threads[0] != threading.get_ident()
+    assert list(chunks.read_ahead(iter(range(5)), 0)) == list(range(5))  # 0: the calling thread
+
+
+def test_read_ahead_raises_the_producers_error_after_the_items_before_it():
+    def items():
+        yield 1
+        yield 2
+        raise ValueError("line 3: bad")
+
+    got = []
+    with pytest.raises(ValueError, match="line 3: bad"):
+        for item in chunks.read_ahead(items(), 1):
+            got.append(item)
+    assert got == [1, 2]
+
+
+def test_read_ahead_stops_and_closes_the_producer_when_the_consumer_stops():
+    closed = threading.Event()
+    made = []
+
+    def items():
+        try:
+            for i in range(1_000_000):
+                made.append(i)
+                yield i
+        finally:
+            closed.set()
+
+    before = threading.active_count()
+    ahead = chunks.read_ahead(items(), 2)
+    assert next(ahead) == 0
+    ahead.close()  # what an error or Ctrl-C in the consumer's loop does
+    assert closed.is_set()  # closed in its thread, which has ended (close waits for it)
+    assert threading.active_count() == before
+    assert len(made) <= 4  # the item handed over, two queued, one waiting to be

@@ -42,6 +42,15 @@ from gcode_stiffness.cli.options import (
 )
 from gcode_stiffness.errors import UsageError, escape_line, safe_json
 
+#: Tool paths the reader may run ahead of the evaluation, in a thread of its own, when there are two or more cores
+#: (``stream_evaluations(read_ahead=...)``): the reader (Python, holding the GIL) overlaps the evaluation's kernels.
+READ_AHEAD = 2
+#: Python's thread switch interval while the reader runs ahead [s] (the default is 5 ms): the evaluation's threads
+#: take the GIL back after every numpy operation and kernel call, and with the reader busy each of those waited up
+#: to the interval for it (evaluating 2 M steps took 4.6 s instead of 2.7 s beside the reader at 5 ms, 3.7-4.2 s at
+#: 0.5 ms; docs/performance.md, big input).
+READ_AHEAD_SWITCH_S = 0.0005
+
 EXAMPLES = f"""\
 examples:
   # the case study at z = 700 mm: stiffness along the feed and reachability at every step
@@ -235,7 +244,13 @@ def _stream(args: argparse.Namespace, machine, options, settings, placement, dyn
                "moves": moves, "placement_source": source, "dynamics": dynamics,
                "no_dynamics": no_dynamics}  # fmt: skip
 
+    ahead = READ_AHEAD if executor.workers > 1 else 0
+
     def run_all(sinks: list) -> None:
+        with _switch_interval(READ_AHEAD_SWITCH_S if ahead else None):
+            stream_all(sinks)
+
+    def stream_all(sinks: list) -> None:
         for offset, ev in stream_evaluations(
             args.program,
             machine,
@@ -245,6 +260,7 @@ def _stream(args: argparse.Namespace, machine, options, settings, placement, dyn
             executor=executor,
             on_moves=moves.add,
             text=args.text,
+            read_ahead=ahead,
         ):
             add_chunk(acc, ev, offset)
             if dynamics is not None:  # issue 19: the chunk's frequencies, read by the sinks as dynamics.latest
@@ -268,6 +284,20 @@ def _stream(args: argparse.Namespace, machine, options, settings, placement, dyn
 
         _start_viewer(Path(args.rerun))
     return ProgramReport(args.program, len(moves), machine.name, settings, where, source, acc.result(), moves.notes)
+
+
+@contextlib.contextmanager
+def _switch_interval(seconds: float | None):
+    """Python's thread switch interval set to ``seconds`` for the block (None: left as it is)."""
+    if seconds is None:
+        yield
+        return
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(seconds)
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(before)
 
 
 def _with_outputs(outputs: list, context: dict, body, sinks: list | None = None) -> None:

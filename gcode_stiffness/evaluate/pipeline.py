@@ -268,6 +268,7 @@ def stream_evaluations(
     chunk_moves: int = CHUNK_MOVES,
     on_moves: Callable[[MoveTable], None] | None = None,
     text: str | None = None,
+    read_ahead: int = 0,
     **overrides,
 ) -> Iterator[tuple[int, Evaluation]]:
     """Evaluate a program chunk by chunk; yields ``(first_step, evaluation_of_the_chunk)``.
@@ -277,6 +278,11 @@ def stream_evaluations(
     with :meth:`SummaryAccumulator.add` (or use :func:`stream_summary`). ``on_moves`` is called with each chunk of
     moves as it is read (for reports that count moves and quote comments). With ``text`` the program is that text
     (``program`` only names it).
+
+    ``read_ahead`` > 0 reads and interpolates the program in a thread of its own, up to that many tool paths
+    ahead of the evaluation (:func:`gcode_stiffness._runtime.read_ahead`; the same chunks, in the same order):
+    the reader is Python and holds the GIL, the evaluation's kernels release it, so on two cores the two overlap.
+    ``on_moves`` is then called in that thread. 0 (the default) reads in the calling thread.
 
     Raises
     ------
@@ -306,6 +312,10 @@ def stream_evaluations(
     paths = iter_interpolate(
         chunks, step_mm=settings.step_mm, chord_tol_mm=settings.chord_tol_mm, max_steps=settings.max_steps
     )
+    if read_ahead > 0:
+        from gcode_stiffness._runtime import read_ahead as ahead
+
+        paths = ahead(paths, read_ahead)
     offset = 0
     carry = None
     for path in _interpolated(program, paths):

@@ -67,3 +67,30 @@ def test_reader_errors_in_the_stream_keep_their_own_message(tmp_path, ingersoll)
     with pytest.raises(ValueError, match="rapid") as info:
         list(stream_evaluations(program, ingersoll, ReaderOptions(rapid_mm_per_min=-1.0)))
     assert not isinstance(info.value, ParameterError)
+
+
+def test_reading_ahead_in_a_thread_gives_the_same_chunks(ingersoll, tmp_path):
+    """``read_ahead``: the same evaluations in the same order; a bad line still ends the stream after the chunks
+    before it, with the reader's error."""
+    import numpy as np
+
+    from gcode_stiffness.errors import NCProgramError
+
+    options = reader_options(ingersoll)
+    placement = Placement(250, 0, 1700)  # with violations
+    plain = list(stream_evaluations(CASE, ingersoll, options, placement=placement, chunk_moves=3))
+    ahead = list(stream_evaluations(CASE, ingersoll, options, placement=placement, chunk_moves=3, read_ahead=2))
+    assert len(plain) == len(ahead) > 3
+    for (o1, a), (o2, b) in zip(plain, ahead, strict=True):
+        assert o1 == o2
+        assert np.array_equal(a.k_load, b.k_load, equal_nan=True)
+        assert np.array_equal(a.toolpath.poses, b.toolpath.poses)
+        assert a.summary.violations == b.summary.violations
+    program = tmp_path / "bad.nc"
+    program.write_text("G21 G90\nG0 X0 Y0 Z0\n" + "G1 X10 F500\nG1 X0\n" * 20 + "G1 X5 Q7\n")
+    seen = []
+    with pytest.raises(NCProgramError, match="Q word") as info:
+        for offset, ev in stream_evaluations(program, ingersoll, options, chunk_moves=4, read_ahead=2):
+            seen.append(offset + len(ev.toolpath))
+    assert info.value.line == 43
+    assert seen and seen[-1] > 20  # the chunks before the bad line came first
