@@ -412,9 +412,11 @@ class FastBatch:
         a run of hot lines ends, so the interpreter can take a long run at once (vectorised).
     values : numpy.ndarray, shape (n, 5)
         The X, Y, Z, G and F values of the hot lines, NaN where a line has no such word (and on other lines).
-    rows : list of list of float
-        ``values`` as Python lists (built on first use, for the per-line path of short runs such as a loop's body
-        or the lines between arcs).
+    rows : list of (list of float or None)
+        ``values`` as Python lists, line by line as :meth:`row` is asked for them (None until then): the per-line
+        path of short runs such as a loop's body or the lines between arcs needs a few lines of a batch, and
+        converting all of them (8,192 lists of 5 floats) cost 4-8 ms a batch, up to a sixth of the reader's time
+        on CAM output whose runs end at an arc every hundred lines.
 
     Notes
     -----
@@ -439,8 +441,13 @@ class FastBatch:
     @property
     def rows(self) -> list:
         if self._rows is None:
-            self._rows = self.values.tolist()
+            self._rows = [None] * len(self.values)
         return self._rows
+
+    def row(self, i: int) -> list:
+        """Line ``i``'s ``[x, y, z, g, f]`` (``values[i]`` as floats), kept in :attr:`rows`."""
+        r = self.rows[i] = self.values[i].tolist()
+        return r
 
     def block(self, i: int) -> Block | None:
         """The Block of line ``i`` of the batch, or ``None`` where the strict tokenizer must decide."""

@@ -368,7 +368,7 @@ class Interpreter(
         blk = self._blk
         hotm = blk.hot_mask
         runend = blk.run_end
-        hot = None  # the batch's per-line [x, y, z, g, f] values (FastBatch.rows), fetched when a short run needs them
+        hot = None  # the batch's per-line [x, y, z, g, f] values (FastBatch.rows), each made when a short run needs it
         base = self._blk_base
         nblk = 0
         compiled = self.compiled
@@ -434,7 +434,8 @@ class Interpreter(
                         if hot is None:
                             hot = blk.rows
                         # NaN (v != v) where the line has no such word
-                        x, y, z, gv, f = hot[j]
+                        r = hot[j]
+                        x, y, z, gv, f = r if r is not None else blk.row(j)
                         if gv != gv:
                             code = motion_mode
                         elif gv == 1.0:

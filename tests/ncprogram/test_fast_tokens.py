@@ -173,11 +173,14 @@ def test_batch_with_few_and_many_odd_lines(odd_at):
 
 
 def hot_of(fb) -> list:
-    """Per line, ``(x, y, z, g, f)`` (None where absent) for the hot lines (``hot_mask``), None for the others."""
-    return [
-        tuple(None if v != v else v for v in row) if hot else None
-        for row, hot in zip(fb.rows, fb.hot_mask, strict=True)
+    """Per line, ``(x, y, z, g, f)`` (None where absent) for the hot lines (``hot_mask``), None for the others
+    (from ``row``, which keeps what it made in ``rows``)."""
+    assert fb.rows == [None] * len(fb)  # made line by line, when the interpreter asks (row)
+    hot = [
+        tuple(None if v != v else v for v in fb.row(i)) if hot else None for i, hot in enumerate(fb.hot_mask)
     ]
+    assert [r is not None for r in fb.rows] == fb.hot_mask  # kept
+    return hot
 
 
 def check_fast_batch(lines: list[str], first: int = 1) -> int:
