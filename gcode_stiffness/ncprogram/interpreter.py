@@ -446,7 +446,12 @@ class Interpreter(
                             code = -1
                         if (
                             (code == 10 or code == 0)
-                            and (motion_mode == 10 or motion_mode == 0)
+                            and (
+                                motion_mode == 10
+                                or motion_mode == 0
+                                # after a modal arc: code 0 or 10 is an explicit G0/G1
+                                or ((motion_mode == 20 or motion_mode == 30) and self.cycle_il is None)
+                            )
                             and not (x != x and y != y and z != z)
                             and (x != x or -1e15 < x < 1e15)
                             and (y != y or -1e15 < y < 1e15)
@@ -541,16 +546,21 @@ class Interpreter(
         The same rules as the per-line hot path, in the same floating-point operations: a line's G value must be
         0 or 1 (modal otherwise), one of X/Y/Z present and within ±1e15, F within [0, 1e15) (modal otherwise), no
         G1 at zero feed; absolute words replace the position (``x·u``), incremental ones add to it in order (a
-        running sum from the start position). The run stops before the first line that breaks a rule (the
-        general path then executes it and reports any error) and after ``budget`` lines. Appends one streak row
-        ``(line, 0|1, x, y, z, feed)`` per line to the streak buffer.
+        running sum from the start position). After a modal arc (G2/G3) the run's first line must say G0 or G1
+        (the general path's only change of state on leaving an arc is the motion mode itself: the cycle's initial
+        level is already unset, no spline or NURBS is open); the first line of CAM rows that end in arcs, which
+        went to the general path before, is then part of the run. The run stops before the first line that breaks
+        a rule (the general path then executes it and reports any error) and after ``budget`` lines. Appends one
+        streak row ``(line, 0|1, x, y, z, feed)`` per line to the streak buffer.
 
         Returns
         -------
         tuple
             ``(lines done, p0, p1, p2, feed, motion)``: the state after the last line done.
         """
-        if motion != 10 and motion != 0:
+        if motion != 10 and motion != 0 and not (
+            (motion == 20 or motion == 30) and self.cycle_il is None and blk.values[a, 3] in (0.0, 1.0)
+        ):
             return 0, p0, p1, p2, feed, motion
         v = blk.values[a : min(b, a + budget)]
         k = len(v)
@@ -917,8 +927,10 @@ class Interpreter(
 
     def _hot_values(self, x, y, z, g, f, line: int) -> bool:
         """:meth:`_hot` from the word values (None: no such word); compiled lines call it directly."""
-        if self.motion != 10 and self.motion != 0:
-            return False  # coming from a cycle, arc or G80: the general path resets the cycle state
+        if self.motion != 10 and self.motion != 0 and not (
+            g is not None and (self.motion == 20 or self.motion == 30) and self.cycle_il is None
+        ):
+            return False  # coming from a cycle, G80 or a modal arc: the general path resets the cycle state
         if g is None:
             code = self.motion
         elif g == 1.0:

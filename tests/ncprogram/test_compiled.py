@@ -227,3 +227,65 @@ def test_a_long_run_is_taken_at_once():
         mt = read_program(text)
     assert calls and max(calls) >= VECTOR_RUN
     np.testing.assert_array_equal(mt.end, read_program(text, tokenizer="strict").end)
+
+
+#: Arcs valid from wherever the tool is (G90: from a known point; G91: relative), and a cycle and G80, which
+#: also leave a motion mode other than G0/G1, before a run.
+ARCS = {
+    "G90": ["G0 X10 Y10\nG2 X12 Y10 I1 J0", "G0 X10 Y10\nG3 X10 Y14 I0 J2", "G0 X10 Y10\nG2 X10 Y14 R2",
+            "G0 X10 Y10\nG3 X12 Y10 Z1 I1 J0", "G81 X1 Y1 Z-1 R1", "G80"],
+    "G91": ["G2 X2 Y0 I1 J0", "G3 X0 Y4 I0 J2", "G2 X0 Y4 R2", "G3 X2 Y0 Z1 I1 J0", "G81 X1 Y1 Z-1 R1", "G80"],
+}  # fmt: skip
+
+
+@st.composite
+def arc_programs(draw):
+    """Arcs followed by runs of plain lines, long and short, whose first line says G0/G1 or nothing (modal arc)."""
+    mode = draw(st.sampled_from(["G90", "G91"]))
+    lines = [draw(st.sampled_from(["G21", "G20"])), mode, "G0 X0 Y0 Z0", "F500"]
+    for _ in range(draw(st.integers(1, 4))):
+        lines.append(draw(st.sampled_from(ARCS[mode])))
+        first = draw(st.sampled_from(["G1", "G0", "G01", "", "G1 F0", "G0 F300"]))
+        lines.append(f"{first} X{_num(draw, -50, 50)} Y{_num(draw, -50, 50)}".strip())
+        size = draw(st.sampled_from([0, 2, VECTOR_RUN + 3]))  # the per-line hot path or the vectorised one
+        lines += draw(st.lists(plain_line(), min_size=size, max_size=size))
+    lines.append("M2")
+    return "\n".join(lines) + "\n"
+
+
+def general_path(text: str):
+    """The outcome of the general path alone: per-line tokenizer, no hot path for any line."""
+    import unittest.mock
+
+    with unittest.mock.patch.object(Interpreter, "_hot_values", lambda self, *a: False):
+        return outcome(text, tokenizer="strict")
+
+
+@settings(max_examples=150, deadline=None)
+@given(arc_programs())
+def test_runs_after_an_arc_equal_the_general_path(text):
+    """A G0/G1 line after a modal G2/G3 takes the hot paths (vectorised, per line, per-line tokenizer): the same
+    table, messages and errors as the general path."""
+    reference = general_path(text)
+    assert_same(outcome(text), reference)
+    assert_same(outcome(text, tokenizer="strict"), reference)
+
+
+def test_the_line_after_an_arc_is_part_of_the_run():
+    calls = []
+    original = Interpreter._vector_run
+
+    def spy(self, blk, a, b, *args):
+        out = original(self, blk, a, b, *args)
+        calls.append((a, out[0]))
+        return out
+
+    import unittest.mock
+
+    row = "".join(f"G1 X{k}.5 Y{k % 3}\n" for k in range(60))
+    text = "G21 G90 F100\nG0 X0 Y0\n" + row + "G3 X59.5 Y6 I0 J2\n" + row + "M2\n"
+    with unittest.mock.patch.object(Interpreter, "_vector_run", spy):
+        mt = read_program(text)
+    assert (63, 60) in calls  # the run after the arc, from its first line
+    assert_same(outcome(text), general_path(text))
+    assert len(mt) == 122  # G0, 60 lines, the arc, 60 lines
