@@ -46,7 +46,7 @@ class CompiledMixin:
         """The closure for line ``i`` (scanned as ``sc``), or None when it keeps the general path."""
         if sc.comments or sc.block_delete or sc.percent or not self.seen_content:
             return None
-        text = self.lines[i]
+        text = self._text_at(i)
         line = i + 1
         if sc.oword is not None:
             return self._compile_oword(text, line, sc.oword)

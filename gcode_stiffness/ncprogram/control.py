@@ -39,7 +39,8 @@ class ControlMixin:
         return label, (kw or None)
 
     def _find(self, label, keywords, start: int, what: str) -> int:
-        j = start
+        # lines before _lines_base were released: none of them is an o-word line or a closing % (Interpreter)
+        j = max(start, self._lines_base)
         while True:
             text = self._get(j)
             if text is None or (
@@ -186,8 +187,8 @@ class ControlMixin:
                 if ow[1] != "elseif":
                     return j + 1
                 saved = (self._line, self._text)
-                self._line, self._text = j + 1, self.lines[j]
-                sc = self._scan(j, self.lines[j])
+                self._line, self._text = j + 1, self._text_at(j)
+                sc = self._scan(j, self._text)
                 if sc.oword is None or sc.oword[1] != "elseif":
                     raise self.err(1, "Malformed elseif line")
                 cond = self._cond(sc.oword[2], "elseif", sc.oword[3])
@@ -250,6 +251,7 @@ class ControlMixin:
         return j
 
     def _scan_fanuc(self, num: int, j: int) -> int | None:
+        j = max(j, self._lines_base)  # the lines released hold no O<n> line (see _find)
         while True:
             text = self._get(j)
             if text is None:

@@ -38,6 +38,7 @@ from gcode_stiffness.ncprogram.cycles import CyclesMixin
 from gcode_stiffness.ncprogram.expressions import ExprError
 from gcode_stiffness.ncprogram.modal import (
     _HOT_LETTERS,
+    _MAYBE_OWORD,
     _NO_BATCH,
     AXES,
     BATCH_LINES,
@@ -237,7 +238,19 @@ class Interpreter(
         self.buf = array("d")
         self.comments: list = []
         self.messages: list = []
+        # The texts of the lines read, from line index ``_lines_base`` on (``lines[i - _lines_base]``). While the
+        # program's lines are ``_flow_linear`` (no line read so far may be an o-word line, no M98 ran, no subroutine
+        # file was read) nothing can jump back, so the run loop releases what lies more than one batch behind the
+        # line it reads next (:meth:`_release`): a plain CAM program holds at most three batches of texts. The
+        # first line read that may be an o-word line (:data:`_MAYBE_OWORD`, a superset of ``_OWORD_RE``), an M98
+        # or a subroutine file ends that for good: from then on every line is kept, as loops, sub bodies, Fanuc
+        # programs, call returns and their error messages may index back into them. The lines released before
+        # hold no o-word line, so a search from line 0 (a call of a sub not defined yet, M98's O<n>) starts at
+        # ``_lines_base`` and finds what it found before; they hold no ``%`` after the opening one either (in a
+        # linear run that ends the program), so such a search fails no earlier.
         self.lines: list[str] = []
+        self._lines_base = 0
+        self._flow_linear = True
         self.fast_batch = None
         if fast_tokenizer is not None:
             try:
@@ -272,6 +285,22 @@ class Interpreter(
                     return NCProgramError(seg_path, self._line - start, column, self._text, reason)
         return NCProgramError(self.path, self._line, column, self._text, reason)
 
+    def _text_at(self, i: int) -> str:
+        """The text of line index ``i`` (a line read and not released: see ``_lines_base``)."""
+        k = i - self._lines_base
+        if k < 0:  # pragma: no cover - released lines are those no jump, call or message can reach
+            raise RuntimeError(f"line {i + 1} was released")
+        return self.lines[k]
+
+    def _line_count(self) -> int:
+        """How many lines have been read (the released ones included)."""
+        return self._lines_base + len(self.lines)
+
+    def _release(self, keep_from: int) -> None:
+        """Drop the texts of the lines before index ``keep_from`` (only while ``_flow_linear``: nothing jumps back)."""
+        del self.lines[: keep_from - self._lines_base]
+        self._lines_base = keep_from
+
     def _read_all(self) -> None:
         """Read the rest of the program (before subroutine files are appended after its last line)."""
         self._get(1 << 62)
@@ -291,13 +320,14 @@ class Interpreter(
                 break
             else:
                 continue
+            self._flow_linear = False
             self._read_all()
             try:
                 with open(candidate, encoding="utf-8", errors="replace", newline=None) as fh:
                     text = fh.read().split("\n")
             except OSError as exc:
                 raise self.err(1, f"cannot read the subroutine file {candidate}: {exc.strerror}") from None
-            start = len(self.lines)
+            start = self._line_count()
             self.segments.append((start, candidate))
             self.lines.extend(text)
             self.message(f"subroutine file {candidate} read", "subroutine-file")
@@ -306,18 +336,23 @@ class Interpreter(
 
     def _get(self, i: int) -> str | None:
         lines = self.lines
-        while i >= len(lines):
+        lbase = self._lines_base
+        while i >= lbase + len(lines):
             if self._eof:
                 return None
-            base = len(lines)
+            base = lbase + len(lines)
             batch = list(itertools.islice(self._src, BATCH_LINES))
             if len(batch) < BATCH_LINES:
                 self._eof = True
+            if self._flow_linear:
+                text = "\n" + "\n".join(batch)  # 0.08 ms a batch of 8,192 CAM lines (the regex: 0.5 ms)
+                if ("o" in text or "O" in text) and _MAYBE_OWORD.search(text) is not None:
+                    self._flow_linear = False  # a line that may be an o-word: keep every line from here on
             lines.extend(batch)
             if self.fast_batch is not None and batch:
                 self._blk = self.fast_batch(batch, base + 1)
                 self._blk_base = base
-        return lines[i]
+        return self._text_at(i)
 
     def message(self, text: str, code: str = "record") -> None:
         """Record a :class:`~gcode_stiffness.ncprogram.moves.Message` at the current line."""
@@ -364,7 +399,9 @@ class Interpreter(
         maxb = self.max_blocks
         executed = 0
         lines = self.lines
-        nlines = 0
+        lbase = self._lines_base  # lines[i - lbase] is line index i's text
+        nkept = 0  # len(lines) when last looked at
+        nlines = 0  # lines read: lbase + nkept
         blk = self._blk
         hotm = blk.hot_mask
         runend = blk.run_end
@@ -385,9 +422,13 @@ class Interpreter(
         try:
             while True:
                 if i >= nlines:
+                    if self._flow_linear and i - self._lines_base > 2 * BATCH_LINES:
+                        self._release(i - BATCH_LINES)  # once a batch: nothing can jump back (see __init__)
                     if self._get(i) is None:
                         break
-                    nlines = len(lines)
+                    lbase = self._lines_base
+                    nkept = len(lines)
+                    nlines = lbase + nkept
                     blk = self._blk
                     hotm = blk.hot_mask
                     runend = blk.run_end
@@ -497,10 +538,12 @@ class Interpreter(
                     if c is not None and executed <= maxb:
                         i = c(i)
                     else:
-                        i = self._exec_line(i, lines[i])
+                        i = self._exec_line(i, lines[i - lbase])
                     executed = self.executed
-                    if len(lines) != nlines or self._blk is not blk:
-                        nlines = len(lines)
+                    if len(lines) != nkept or self._blk is not blk:
+                        lbase = self._lines_base
+                        nkept = len(lines)
+                        nlines = lbase + nkept
                         blk = self._blk
                         hotm = blk.hot_mask
                         runend = blk.run_end
@@ -518,18 +561,18 @@ class Interpreter(
                 self._write_back(p0, p1, p2, ox, oy, oz, tx, ty, tz, feed, motion_mode)
             if self.loops:
                 kind, label, start, _ = self.loops[-1]
-                self._line, self._text = start + 1, self.lines[start]
+                self._line, self._text = start + 1, self._text_at(start)
                 raise self.err(1, f"File ended inside the o{self._label(label)} {kind} loop")
             if self.calls:
                 f = self.calls[-1]
-                self._line, self._text = f.line, self.lines[f.line - 1]
+                self._line, self._text = f.line, self._text_at(f.line - 1)
                 raise self.err(1, "File ended inside a subroutine call")
             if self.percent_open:
-                self._line = len(self.lines)
+                self._line = self._line_count()
                 self._text = self.lines[-1] if self.lines else ""
                 raise self.err(1, "File ended with no percent sign (%)")
             if self.seen_content and not self.ended:
-                self._line = len(self.lines)
+                self._line = self._line_count()
                 self._text = self.lines[-1] if self.lines else ""
                 if self.require_end:
                     raise self.err(1, "File ended with no percent sign or program end (M2, M30)")
@@ -709,11 +752,11 @@ class Interpreter(
         where = ""
         if self.loops:
             kind, label, start, _ = self.loops[-1]
-            self._line, self._text = start + 1, self.lines[start]
+            self._line, self._text = start + 1, self._text_at(start)
             where = f" in the o{self._label(label)} {kind} loop"
         elif self.calls:
             f = self.calls[-1]
-            self._line, self._text = f.line, self.lines[f.line - 1]
+            self._line, self._text = f.line, self._text_at(f.line - 1)
             where = " in a subroutine call"
         return replace(
             self.err(
@@ -1356,6 +1399,7 @@ class Interpreter(
                     return i + 1
                 self._spend(int(reps))
                 num = int(v["P"])
+                self._flow_linear = False  # a jump back to O<num> (and returns): keep every line from here on
                 start = self.fanuc.get(num)
                 if start is None:
                     start = self._find_fanuc(num)

@@ -94,6 +94,10 @@ CYCLES = frozenset((730, 810, 820, 830, 840, 850, 860, 870, 880, 890))
 # Plane → (first, second, normal) axis indices; (first, second, normal) is right-handed.
 PLANE_AXES = {2: (0, 1, 2), 1: (2, 0, 1), 0: (1, 2, 0)}
 _OWORD_RE = re.compile(r"^\s*(?:/\s*)?[oO]\s*(\d+|<[^>]*>)\s*([a-zA-Z][a-zA-Z \t]*)?")
+#: A line that may be an o-word line, searched in ``"\n" + "\n".join(lines)``: after the newline, blanks and a
+#: ``/``, an o. Every line ``_OWORD_RE`` matches has one (``\s`` less the newline: it stays within a line). The
+#: leading newline, not ``^`` with re.MULTILINE, lets the regex engine skip to newlines (3x faster).
+_MAYBE_OWORD = re.compile(r"\n[^\S\n]*(?:/[^\S\n]*)?[oO]")
 
 
 def _gname(code: int) -> str:
