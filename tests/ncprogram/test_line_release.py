@@ -54,16 +54,17 @@ def _same(a, b) -> None:
     assert [(m.line, m.code, m.text) for m in a.messages] == [(m.line, m.code, m.text) for m in b.messages]
 
 
-def test_plain_program_keeps_only_a_few_batches_of_texts(monkeypatch):
+@pytest.mark.parametrize("tokenizer", ["auto", "strict"])
+def test_plain_program_keeps_only_a_few_batches_of_texts(tokenizer, monkeypatch):
     n = 20 * BATCH_LINES
     text = "%\n(a plain CAM program)\nG21 G90 G17 G94\nG0 X0 Y0 Z5\n" + _plain(n) + "M2\n%\n"
-    moves, it = _read(text, monkeypatch)
+    moves, it = _read(text, monkeypatch, tokenizer=tokenizer)
     assert it._flow_linear
     assert len(it.lines) <= 3 * BATCH_LINES  # not the 163,844 lines read
     assert it._lines_base >= n - 2 * BATCH_LINES
     assert it._line_count() == n + 6
     assert all(isinstance(t, str) for t in it.lines)
-    full, kept = _read(text, monkeypatch, keep_all=True)
+    full, kept = _read(text, monkeypatch, keep_all=True, tokenizer=tokenizer)
     assert kept._lines_base == 0 and len(kept.lines) == n + 6
     _same(moves, full)
 
