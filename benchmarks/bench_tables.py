@@ -11,8 +11,9 @@ replaced, measured in the same run on the same data, whose bytes it must reprodu
 * analyse CSV: :func:`~gcode_stiffness.output.tables.evaluation_table` + ``CsvTableWriter`` (compiled ``%.12g``,
   blocks on a thread per core) against the writer it replaced, pyarrow's ``write_csv`` of the same table (shortest
   round-trip floats); the text is checked against a per-row Python writer of the same dialect on the first rows;
-* Parquet: ``evaluation_table`` + ``ParquetTableWriter`` (snappy, no statistics, texts from their codes, written on a
-  background thread) against the writer it replaced (snappy, statistics, NaN as null, texts as strings) and against
+* Parquet: ``evaluation_table`` + ``ParquetTableWriter`` (polars' encoder on its threads; snappy, no statistics)
+  against the writer before it (the same table and settings through pyarrow's encoder, one column after another),
+  against the one before that (snappy, statistics, NaN as null, texts as strings) and against
   ``write_parquet_chunks([ev.to_frame()])``; the tables read back are compared.
 
 Each figure is the best of ``--repeat`` runs, as rows per second of wall time and per CPU-second of the process (all
@@ -165,21 +166,36 @@ def main() -> int:
             with pq.ParquetWriter(tmp / "old.parquet", table.schema, use_dictionary=texts) as writer:
                 writer.write_table(table)
 
+        def pyarrow_parquet() -> None:
+            # the writer before polars encoded for it: the same table and settings through pyarrow's encoder
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = evaluation_table(ev)
+            texts = [f.name for f in table.schema if pa.types.is_dictionary(f.type)]
+            with pq.ParquetWriter(tmp / "pyarrow.parquet", table.schema, use_dictionary=texts, compression="snappy",
+                                  write_statistics=False, store_schema=False) as writer:  # fmt: skip
+                writer.write_table(table)
+
         new_parquet()
         t_pq = best(new_parquet, args.repeat)
         t_pq_old = best(old_parquet, args.repeat)
+        t_pq_arrow = best(pyarrow_parquet, args.repeat)
         t_pq_pandas = best(lambda: write_parquet_chunks(tmp / "pandas.parquet", [ev.to_frame()]), 1)
         import pandas as pd
 
         same = pd.read_parquet(tmp / "new.parquet").equals(pd.read_parquet(tmp / "pandas.parquet"))
+        same = same and pd.read_parquet(tmp / "pyarrow.parquet").equals(pd.read_parquet(tmp / "pandas.parquet"))
         print(f"Parquet       new {rates(n, t_pq)} | old {rates(n, t_pq_old)} | CPU ratio {t_pq_old[1] / t_pq[1]:5.1f}x"
+              f" | pyarrow's encoder {rates(n, t_pq_arrow)}, wall ratio {t_pq_arrow[0] / t_pq[0]:.1f}x"
               f" | via pandas {rates(n, t_pq_pandas)} | same table read back: {same} | "
               f"{(tmp / 'new.parquet').stat().st_size / 1e6:.0f} MB, "
               f"old {(tmp / 'old.parquet').stat().st_size / 1e6:.0f}")  # fmt: skip
     print(f"{n:,} rows (load average {os.getloadavg()[0]:.1f}): toolpath CSV {n / t_new[0] / 1e6:.2f} M rows/s wall "
           f"({n / t_new[1] / 1e6:.2f} per CPU-s), analyse CSV {n / t_csv[0] / 1e6:.2f} ({n / t_csv[1] / 1e6:.2f}; "
           f"{t_csv_old[1] / t_csv[1]:.1f}x the old writer's CPU), Parquet {n / t_pq[0] / 1e6:.2f} "
-          f"({n / t_pq[1] / 1e6:.2f}; {t_pq_old[1] / t_pq[1]:.1f}x); targets 1 / 1 / 5 M rows/s")  # fmt: skip
+          f"({n / t_pq[1] / 1e6:.2f}; {t_pq_old[1] / t_pq[1]:.1f}x, {t_pq_arrow[0] / t_pq[0]:.1f}x pyarrow's wall); "
+          "targets 1 / 1 / 5 M rows/s")  # fmt: skip
     return 0
 
 

@@ -1,7 +1,7 @@
 """Tables out: per-step tables as CSV or Parquet (streamed chunk by chunk), and small tables as text, CSV or JSON.
 
-The per-step writers use pyarrow's C++ CSV and Parquet writers (several times faster than pandas'), through the
-package's temp-file-and-rename writer, so an interrupted run leaves no half-written file.
+The per-step writers (a compiled CSV formatter, polars' Parquet encoder; several times faster than pandas') write
+through the package's temp-file-and-rename writer, so an interrupted run leaves no half-written file.
 """
 
 from __future__ import annotations
@@ -368,51 +368,109 @@ def _rows_of(columns: list, a: int, b: int, block):
 
 
 class ParquetTableWriter:
-    """Per-step tables (:func:`evaluation_table`) as one Parquet file, chunk after chunk, each chunk written by a
-    background thread while the caller computes the next (pyarrow releases the GIL).
+    """Per-step tables (:func:`evaluation_table`) as one Parquet file, chunk after chunk, encoded by polars on its
+    own threads while the caller computes the next chunk.
 
-    Snappy-compressed; the numbers stored plain, the texts with their dictionaries as given; no column statistics
-    (measured: about 10 % of the writer's time; the codec costs no measurable time on this data and saves 40 % of
-    the bytes). The Arrow schema is not stored, so readers see the texts as strings (not categories); an undefined
-    value is NaN, not null.
+    Why polars and not pyarrow, which writes everything else here: pyarrow's Parquet writer (26.0) encodes the
+    columns of a row group one after another on the calling thread (Arrow C++ can encode them in parallel, but
+    pyarrow does not expose that option), about 0.35 s per million 35-column rows here, 2.9 M rows/s; polars
+    encodes columns in parallel, 0.15 s (issue 20 goal 3: ≥ 5 M rows/s; ``benchmarks/bench_tables.py``). The
+    chunks reach polars' streaming sink through a one-chunk queue (so at most two chunks are held) and a polars IO
+    source, the public way to feed a sink from Python.
+
+    Snappy-compressed; no column statistics; the texts (``motion``, ``kind``, ``binding``) stored as strings, so
+    readers see strings, not categories; an undefined value is NaN, not null. Read back, the table is the
+    evaluation's, every float bit for bit (``tests/output/test_csv_text.py``).
+
+    Parameters
+    ----------
+    path : path-like
+        The file to write (the caller's temporary file: :func:`gcode_stiffness.io.atomic.write_via_temp`).
     """
 
     def __init__(self, path) -> None:
-        self.path = path
-        self.writer = None
-        self._pool = None
-        self._pending = None
+        self.path = os.fspath(path)
+        self._queue = None
+        self._thread = None
+        self._error: BaseException | None = None
+
+    @staticmethod
+    def _frame(table):
+        """A chunk as a polars DataFrame: the columns shared (no copy), the dictionary-encoded texts as strings."""
+        import polars as pl
+
+        frame = pl.from_arrow(table)
+        texts = [name for name, dtype in frame.schema.items() if dtype == pl.Categorical]
+        return frame.with_columns([pl.col(name).cast(pl.String) for name in texts]) if texts else frame
 
     def write(self, table) -> None:
-        import pyarrow.parquet as pq
+        """Queue one chunk (a pyarrow Table with the first chunk's columns); waits while the previous one is still
+        queued. Raises the sink's error (an ``OSError`` for a full disk) if it has stopped."""
+        if self._thread is None:
+            self._start(self._frame(table.slice(0, 0)).schema)
+        self._put(table)
 
-        self._wait()
-        if self.writer is None:
-            from concurrent.futures import ThreadPoolExecutor
+    def _start(self, schema) -> None:
+        import queue
+        import threading
 
-            import pyarrow as pa
+        from polars.io.plugins import register_io_source
 
-            texts = [f.name for f in table.schema if pa.types.is_dictionary(f.type) or pa.types.is_string(f.type)
-                     or pa.types.is_large_string(f.type)]  # fmt: skip
-            self.writer = pq.ParquetWriter(
-                self.path, table.schema, use_dictionary=texts, compression="snappy", write_statistics=False,
-                store_schema=False,
-            )  # fmt: skip
-            self._pool = ThreadPoolExecutor(1, thread_name_prefix="parquet")
-        self._pending = self._pool.submit(self.writer.write_table, table.cast(self.writer.schema))
+        self._queue = queue.Queue(maxsize=1)
 
-    def _wait(self) -> None:
-        pending, self._pending = self._pending, None
-        if pending is not None:
-            pending.result()
+        def chunks(with_columns, predicate, n_rows, batch_size):
+            # polars asks for every column, unfiltered (a sink of the whole frame): the arguments are None
+            while (table := self._queue.get()) is not None:
+                yield self._frame(table)
+
+        source = register_io_source(chunks, schema=schema)
+
+        def sink() -> None:
+            try:
+                source.sink_parquet(self.path, compression="snappy", statistics=False, maintain_order=True)
+            except BaseException as exc:  # handed to the caller's thread by write() or close()
+                self._error = _os_error_of(exc)
+
+        self._thread = threading.Thread(target=sink, name="parquet", daemon=True)
+        self._thread.start()
+
+    def _put(self, item) -> None:
+        import queue
+
+        while True:
+            if self._error is not None:
+                raise self._error
+            if not self._thread.is_alive():
+                raise RuntimeError("the Parquet writer's thread ended before the table did")
+            try:
+                self._queue.put(item, timeout=0.05)  # a poll, not a limit: the sink may stop meanwhile
+                return
+            except queue.Full:
+                continue
 
     def close(self) -> None:
+        """Write what is queued and finish the file (also after the caller's error, so the thread ends); raises the
+        sink's error."""
+        thread = self._thread
+        if thread is None:
+            return
         try:
-            self._wait()
+            if self._error is None:
+                self._put(None)
         finally:
-            if self._pool is not None:
-                self._pool.shutdown()
-                self._pool = None
-            if self.writer is not None:
-                self.writer.close()
-                self.writer = None
+            thread.join()
+            self._thread = None
+        if self._error is not None:
+            raise self._error
+
+
+def _os_error_of(exc: BaseException) -> BaseException:
+    """polars reports a failed write as its own error whose text ends with Rust's ``(os error N)``: as the
+    ``OSError`` it is, so the command line says ``cannot write: <reason>`` as for every other output."""
+    import re
+
+    match = re.search(r"\(os error (\d+)\)", str(exc))
+    if match is None or isinstance(exc, OSError):
+        return exc
+    code = int(match.group(1))
+    return OSError(code, os.strerror(code))

@@ -8,6 +8,8 @@ The reference of the tool-path CSV is the writer ``gcode-stiffness toolpath`` ha
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -270,3 +272,24 @@ def test_a_failed_write_stops_the_table_writer():
         writer.write(_mixed_table(12 * CSV_BLOCK_ROWS))
     writer.close()
     assert handle.calls == 3
+
+
+def test_a_parquet_sink_that_fails_stops_the_writer_with_the_os_error(tmp_path):
+    """The Parquet writer's sink (polars, on its own thread) failing to open its file: the chunks written after it
+    do not wait for ever on the one-chunk queue, and the error is the ``OSError`` it is (the command line's
+    ``cannot write: <reason>``), as is polars' "(os error N)" text when it comes as polars' own error."""
+    import pyarrow as pa
+
+    from gcode_stiffness.output.tables import ParquetTableWriter, _os_error_of
+
+    table = pa.table({"x": np.arange(10.0)})
+    writer = ParquetTableWriter(tmp_path / "missing" / "s.parquet")
+    with pytest.raises(FileNotFoundError):
+        for _ in range(20):
+            writer.write(table)
+        writer.close()
+    writer.close()  # a second close after the error returns
+    full = _os_error_of(RuntimeError("ComputeError: No space left on device (os error 28)"))
+    assert isinstance(full, OSError) and full.errno == 28 and full.strerror == os.strerror(28)
+    other = RuntimeError("schema mismatch")
+    assert _os_error_of(other) is other
