@@ -396,12 +396,21 @@ class ParquetTableWriter:
 
     @staticmethod
     def _frame(table):
-        """A chunk as a polars DataFrame: the columns shared (no copy), the dictionary-encoded texts as strings."""
+        """A chunk as a polars DataFrame: the columns shared (no copy), the dictionary-encoded texts as strings,
+        each gathered from its few names by its codes (a fifth of the cost of casting polars' categorical)."""
         import polars as pl
+        import pyarrow as pa
 
-        frame = pl.from_arrow(table)
-        texts = [name for name, dtype in frame.schema.items() if dtype == pl.Categorical]
-        return frame.with_columns([pl.col(name).cast(pl.String) for name in texts]) if texts else frame
+        texts = {}
+        for name, column in zip(table.column_names, table.columns, strict=True):
+            if pa.types.is_dictionary(column.type):
+                codes = column.combine_chunks()
+                names = pl.from_arrow(codes.dictionary).cast(pl.String)
+                texts[name] = names.gather(pl.from_arrow(codes.indices)).alias(name)
+        if not texts:
+            return pl.from_arrow(table)
+        frame = pl.from_arrow(table.drop_columns(list(texts)))
+        return frame.with_columns(texts.values()).select(table.column_names)
 
     def write(self, table) -> None:
         """Queue one chunk (a pyarrow Table with the first chunk's columns); waits while the previous one is still
