@@ -127,8 +127,9 @@ def kernel() -> Any:
 
 
 def prepare_kernel() -> None:
-    """Compile the kernel now, or load it from numba's on-disk cache (the first time in an installation about 80 s
-    on this project's busy 2-core machine; after that 0.5–0.8 s, most of it numba's own start-up). Every kernel user
+    """Compile the kernel now, or load it from numba's on-disk cache (the first time in an installation 34 s
+    on this project's 2-core machine when quiet, about 80 s when busy; after that 0.5–0.8 s, most of it numba's own
+    start-up, 0.3 s of which is numba importing scipy.linalg for BLAS). Every kernel user
     does this on its first call; a caller can do it up front."""
     kernel()  # loaded first, so that run() below takes it rather than interpreting the empty call
     z = np.zeros
